@@ -241,7 +241,17 @@ double coded_psnr(const fs::path& test_video, const fs::path& truth_video, std::
   return count ? sum / static_cast<double>(count) : std::nan("");
 }
 
+template <typename... Values>
+std::string fmt(const char* format, Values... values) {
+  char text[64];
+  std::snprintf(text, sizeof text, format, values...);
+  return text;
+}
+
+std::string decibels(double value) { return std::isnan(value) ? "-" : fmt("%.2fdB", value); }
+
 }  // namespace
+
 int main(int argc, char** argv) {
   const int size = argc > 1 ? std::atoi(argv[1]) : 512;
   const int frames = argc > 2 ? std::atoi(argv[2]) : 4;
@@ -286,9 +296,11 @@ int main(int argc, char** argv) {
         const double vs_truth = truth.ok ? coded_psnr(video, video_at(truth, qscale, true)) : std::nan("");
         const double vs_constant = constant.ok && &f != &constant ? coded_psnr(video, video_at(constant, qscale, true))
                                                                   : std::nan("");
-        std::printf("%-12s %3d  %-12s %11.1f %11.1f %12.0f %7.1f%% %7.1f %9.2fdB %9.2fdB\n", scene.c_str(), qscale,
-                    name, f.indirect_ms, f.frame_ms, f.shadow_rays, 100.0 * f.relative_threshold, f.cut_size,
-                    vs_truth, vs_constant);
+        // The references have no map (no relative threshold of theirs in stats.json).
+        const std::string threshold = f.relative_threshold > 0 ? fmt("%7.1f%%", 100.0 * f.relative_threshold) : "      -";
+        std::printf("%-12s %3d  %-12s %11.1f %11.1f %12.0f %8s %7.1f %11s %11s\n", scene.c_str(), qscale, name,
+                    f.indirect_ms, f.frame_ms, f.shadow_rays, threshold.c_str(), f.cut_size, decibels(vs_truth).c_str(),
+                    decibels(vs_constant).c_str());
       };
       row("adaptive", adaptive, false);
       row("per-pixel", per_pixel, false);
