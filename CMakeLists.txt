@@ -42,6 +42,9 @@ find_path(TINYGLTF_INCLUDE_DIR tiny_gltf.h REQUIRED)
 # Debian builds stb into libstb (stb_image, stb_image_write, stb_image_resize): link it rather
 # than defining STB_*_IMPLEMENTATION in our sources.
 find_library(STB_LIBRARY stb REQUIRED)
+# Distributed runs (mpirun -np N r2m run ...): built when MPI is found, which ./r2m installs
+# (openmpi-bin, libopenmpi-dev); without it r2m is the single-process program.
+find_package(MPI COMPONENTS CXX)
 
 add_library(r2m_deps INTERFACE)
 target_include_directories(r2m_deps INTERFACE ${CMAKE_SOURCE_DIR} ${STB_INCLUDE_DIR} ${TINYGLTF_INCLUDE_DIR})

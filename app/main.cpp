@@ -17,6 +17,9 @@
 #include "app/serve/server.h"
 #include "graph/pipeline.h"
 #include "nodes/all_nodes.h"
+#ifdef R2M_MPI
+#include "app/distributed/mpi_cluster.h"
+#endif
 
 namespace {
 
@@ -105,9 +108,29 @@ void print_dot(const graph::Pipeline& pipeline) {
   fmt::print("}}\n");
 }
 
+// Started by mpirun: the processes of one distributed run (null: the single-process program).
+std::unique_ptr<graph::Cluster> join_cluster(int& argc, char**& argv) {
+#ifdef R2M_MPI
+  return distributed::MpiCluster::join_if_launched(argc, argv);
+#else
+  const char* processes = std::getenv("OMPI_COMM_WORLD_SIZE");
+  if (processes && std::atoi(processes) > 1)
+    throw std::runtime_error("this r2m was built without MPI (install libopenmpi-dev and rebuild): under mpirun every "
+                             "process would render the whole run into the same files");
+  return nullptr;
+#endif
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  std::unique_ptr<graph::Cluster> cluster;
+  try {
+    cluster = join_cluster(argc, argv);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "r2m: error: {}\n", e.what());
+    return exit_failed;
+  }
   CLI::App app{"render2mpeg: renders animated scenes with global illumination and encodes them to MPEG video as one "
                "coupled pipeline"};
   app.require_subcommand(1);
@@ -130,6 +153,11 @@ int main(int argc, char** argv) {
   run->add_option("--dump", run_request.dumps, "extra outputs: aux (PFM buffers), maps (false-colour PNGs)")
       ->delimiter(',');
   run->add_flag("--quiet", run_request.quiet, "no progress line or summary");
+  std::string balance = "cost";
+  run->add_option("--balance", balance,
+                  "under mpirun: bands of rows by the previous frames' measured cost, or equal bands")
+      ->check(CLI::IsMember({"cost", "equal"}))
+      ->capture_default_str();
 
   app::CompareOptions compare_options;
   std::string qscale_list;
@@ -206,6 +234,8 @@ int main(int argc, char** argv) {
     if (*run) {
       if (frames > 0) run_request.load.frames = frames;
       if (frames_in_flight > 0) run_request.load.frames_in_flight = frames_in_flight;
+      run_request.cluster = cluster.get();
+      run_request.balance_by_cost = balance == "cost";
       return app::run_pipeline_request(run_request).exit_code;
     }
     if (*compare) {

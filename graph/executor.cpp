@@ -1,6 +1,7 @@
 #include "graph/executor.h"
 
 #include <atomic>
+#include <chrono>
 #include <limits>
 #include <map>
 #include <mutex>
@@ -38,6 +39,10 @@ struct FrameOutputs {
   int frame = 0;
   std::shared_ptr<const std::vector<Value>> values;  // by descriptor output index
   bool failed = false;
+  // A node rendered by band: the bands of this frame and this process's time on its band,
+  // for the exchange that completes the outputs. Negative: nothing to exchange.
+  std::vector<RowBand> bands;
+  double band_seconds = -1;
 };
 
 }  // namespace
@@ -57,6 +62,20 @@ class Executor {
     profile_ = std::make_unique<Profile>(std::move(profiled));
     profile_->set_window(options_.profile_window_frames);
     states_.resize(kept_.size());
+    band_states_.resize(kept_.size());
+    Cluster* cluster = options_.cluster;
+    if (cluster && cluster->size() > 1)
+      for (std::size_t k = 0; k < kept_.size(); ++k) {
+        NodeInstance& instance = pipeline_.nodes[kept_[k]];
+        if (!instance.node || !instance.node->renders_by_band()) continue;
+        for (const PortSpec& port : instance.descriptor->outputs)
+          if (port.type->rows == nullptr)
+            throw std::logic_error(fmt::format("node '{}' renders by band, but its output '{}' ({}) has no rows",
+                                               instance.name, port.name, port.type->name));
+        auto state = std::make_unique<BandState>();
+        state->channel = cluster->open_channel(instance.name);
+        band_states_[k] = std::move(state);
+      }
   }
 
   RunResult run() {
@@ -92,6 +111,29 @@ class Executor {
     std::vector<Context::FrameStat> previous_frame_stats;
     std::uint64_t runs = 0;
   };
+
+  // A node rendered by band: its channel, and the bands and costs of the frames exchanged
+  // so far (only the latest few are kept).
+  struct BandState {
+    std::unique_ptr<BandChannel> channel;
+    std::mutex mutex;
+    std::map<int, std::pair<std::vector<RowBand>, std::vector<double>>> measured;
+  };
+
+  // The same on every process: frame f is admitted only once frame f - max_frames_in_flight
+  // completed here, exchanges included, so those figures are known to all of them.
+  std::vector<RowBand> bands_for(BandState& state, int frame) {
+    const int processes = options_.cluster->size();
+    const int height = pipeline_.info.height;
+    if (!options_.balance_by_cost) return plan_bands(height, processes);
+    std::lock_guard lock(state.mutex);
+    auto latest = state.measured.upper_bound(frame - pipeline_.info.max_frames_in_flight);
+    if (latest == state.measured.begin()) return plan_bands(height, processes);
+    --latest;
+    std::vector<RowBand> bands = plan_bands(height, processes, latest->second.first, latest->second.second);
+    state.measured.erase(state.measured.begin(), latest);
+    return bands;
+  }
 
   void record_failure(int node, int frame, const std::string& message) {
     std::lock_guard lock(failure_mutex_);
@@ -135,8 +177,18 @@ class Executor {
     } else {
       Context context(instance.setup, inputs.frame, static_cast<std::uint64_t>(node_index) + 1, ++state.runs);
       context.inputs_ = inputs.values;
+      BandState* band_state = band_states_[kept_index].get();
+      if (band_state) {
+        outputs.bands = bands_for(*band_state, inputs.frame);
+        context.band_ = outputs.bands[static_cast<std::size_t>(options_.cluster->rank())];
+      }
       try {
+        const auto begin = std::chrono::steady_clock::now();
         instance.node->process(context);
+        if (band_state) {
+          outputs.band_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
+          context.counter("band_rows", context.band_.rows());
+        }
         for (std::size_t p = 0; p < descriptor.outputs.size(); ++p)
           if (!context.output_set_[p] && instance.setup.output_connected(descriptor.outputs[p].name))
             throw std::logic_error(fmt::format("produced no value on output '{}'", descriptor.outputs[p].name));
@@ -173,6 +225,7 @@ class Executor {
     using Body = flow::function_node<FrameInputs, FrameOutputs>;
     using Adapter = flow::multifunction_node<FrameOutputs, std::tuple<PortMessage>>;
     using Completion = flow::multifunction_node<FrameOutputs, std::tuple<flow::continue_msg>>;
+    using Exchange = flow::async_node<FrameOutputs, FrameOutputs>;
 
     // Gathers: a frame is complete when every connected input (or the clock) delivered it.
     struct Pending {
@@ -192,6 +245,10 @@ class Executor {
     std::vector<std::unique_ptr<Sequencer>> sequencers;
     std::vector<std::unique_ptr<Body>> bodies;
     std::vector<std::unique_ptr<Adapter>> adapters;
+    std::vector<std::unique_ptr<Exchange>> exchanges;
+    // What a node's frame leaves through: its body, or for a node rendered by band the
+    // exchange that completes its rows.
+    std::vector<flow::sender<FrameOutputs>*> finished(kept_count);
 
     for (int k = 0; k < kept_count; ++k) {
       const NodeInstance& instance = pipeline_.nodes[kept_[k]];
@@ -229,6 +286,17 @@ class Executor {
       }));
       flow::make_edge(flow::output_port<0>(*gathers.back()), *sequencers.back());
       flow::make_edge(*sequencers.back(), *bodies.back());
+      finished[k] = bodies.back().get();
+      if (BandState* band_state = band_states_[k].get()) {
+        exchanges.push_back(std::make_unique<Exchange>(
+            // Serial: a channel's exchanges are posted in frame order, as on every process.
+            graph, flow::serial, [this, node_index, band_state](const FrameOutputs& outputs, Exchange::gateway_type& gateway) {
+              exchange_bands(node_index, *band_state, outputs, gateway);
+            }));
+        flow::make_edge(*bodies.back(), *exchanges.back());
+        // An async node's successors attach to its port, not to the node.
+        finished[k] = &flow::output_port<0>(*exchanges.back());
+      }
     }
 
     // Edges: adapters pick the port and apply the delay.
@@ -247,7 +315,7 @@ class Executor {
             if (!outputs.failed) message.value = (*outputs.values)[out_port];
             std::get<0>(ports).try_put(std::move(message));
           }));
-      flow::make_edge(*bodies[source], *adapters.back());
+      flow::make_edge(*finished[source], *adapters.back());
       flow::make_edge(flow::output_port<0>(*adapters.back()), *gathers[target]);
     }
 
@@ -286,7 +354,7 @@ class Executor {
                             if (options_.on_frame_done && !failed_.load()) options_.on_frame_done(done, info.frame_count());
                             std::get<0>(ports).try_put(flow::continue_msg());
                           });
-    for (auto& body : bodies) flow::make_edge(*body, completion);
+    for (flow::sender<FrameOutputs>* node : finished) flow::make_edge(*node, completion);
     flow::make_edge(flow::output_port<0>(completion), limiter.decrementer());
 
     // Frame 0 of every delayed input receives the port's initial (empty) value.
@@ -302,11 +370,41 @@ class Executor {
     }
   }
 
+  // Completes a frame's outputs with the other processes' rows without holding a worker
+  // thread: the channel calls back when the rows are in, and the frame goes on from there.
+  template <class Gateway>
+  void exchange_bands(int node_index, BandState& state, const FrameOutputs& outputs, Gateway& gateway) {
+    if (outputs.failed || outputs.band_seconds < 0) {
+      gateway.try_put(outputs);
+      return;
+    }
+    BandExchange exchange;
+    for (const Value& value : *outputs.values)
+      if (!value.empty()) exchange.buffers.push_back(value.type->rows(value.data.get()));
+    exchange.bands = outputs.bands;
+    exchange.seconds = outputs.band_seconds;
+    gateway.reserve_wait();
+    exchange.done = [this, node_index, &state, outputs, &gateway](std::vector<double> seconds, std::string error) {
+      FrameOutputs completed = outputs;
+      if (!error.empty()) {
+        record_failure(node_index, outputs.frame, error);
+        completed = FrameOutputs{outputs.frame, nullptr, true};
+      } else {
+        std::lock_guard lock(state.mutex);
+        state.measured[outputs.frame] = {outputs.bands, std::move(seconds)};
+      }
+      gateway.try_put(completed);
+      gateway.release_wait();
+    };
+    state.channel->post(std::move(exchange));
+  }
+
   Pipeline& pipeline_;
   const RunOptions& options_;
   std::vector<int> kept_;               // pipeline node index per kept instance
   std::map<int, int> profile_index_;    // pipeline node index -> kept index
   std::vector<NodeState> states_;
+  std::vector<std::unique_ptr<BandState>> band_states_;  // by kept index; null: not rendered by band
   std::unique_ptr<Profile> profile_;
   std::atomic<bool> failed_{false};
   std::atomic<int> failed_from_{std::numeric_limits<int>::max()};  // earliest failed frame

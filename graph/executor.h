@@ -16,6 +16,7 @@
 #include <optional>
 #include <string>
 
+#include "graph/cluster.h"
 #include "graph/pipeline.h"
 #include "graph/profiler.h"
 
@@ -28,6 +29,12 @@ struct RunOptions {
   // 0: the profile keeps every frame. N > 0: only the last N frames' records and stats (a live
   // run, such as a streaming session, has no last frame and must not grow without bound).
   int profile_window_frames = 0;
+  // A distributed run: nodes that render by band compute this process's band of rows and
+  // the executor exchanges the rest (graph/cluster.h). Null or one process: all rows here.
+  Cluster* cluster = nullptr;
+  // Bands of equal height, or shares of the cost each process measured on the frame
+  // max_frames_in_flight before (the latest one every process has the figures of).
+  bool balance_by_cost = true;
 };
 
 struct RunFailure {

@@ -67,6 +67,9 @@ class Context {
   const NodeSetup& setup() const { return *setup_; }
   const ParameterSet& parameters() const { return setup_->parameters; }
   OutputFiles* files() const { return setup_->files; }
+  // The rows a node that renders by band must compute this frame (every row unless the
+  // run is distributed); the framework fills in the others. Whole macroblock rows.
+  const RowBand& band() const { return band_; }
 
   // The value on an input port for this frame; null when the port is unconnected or carries
   // the empty initial value of a back-edge.
@@ -120,6 +123,7 @@ class Context {
   std::vector<bool> output_set_;
   std::vector<std::pair<std::string, double>> counters_;
   std::vector<FrameStat> frame_stats_;
+  RowBand band_;
 };
 
 class Node {
@@ -129,6 +133,10 @@ class Node {
   // Called once after the last frame, or after a failure cancelled the run: sinks finish
   // their files here so that what was written stays valid.
   virtual void close() {}
+  // True when this node computes only the rows of Context::band() of its outputs, each pixel
+  // from its own inputs alone, so that the framework may split the frame between processes
+  // and exchange the rows (graph/band.h). Its output payload types must declare their rows.
+  virtual bool renders_by_band() const { return false; }
 };
 
 // For descriptors: `create = &create_node<MyNode>` with MyNode(const NodeSetup&).

@@ -10,12 +10,18 @@
 #include <string_view>
 #include <typeindex>
 
+#include "graph/band.h"
+
 namespace r2m::graph {
 
 struct PayloadType {
   std::string_view name;  // as shown in `r2m nodes` and in error messages
   std::type_index type;
   std::string_view doc;
+  // Where the pixel rows of a payload are, for a type that nodes may render by band (see
+  // graph/band.h); null for every other type. The payload is not yet published when the
+  // framework fills the other processes' rows through it.
+  RowSpan (*rows)(const void* payload) = nullptr;
 };
 
 // Each payload type is bound to its name once, next to the C++ type, with
@@ -30,6 +36,18 @@ const PayloadType& payload_type();
     static const PayloadType descriptor{Name, typeid(CppType), Doc};           \
     return descriptor;                                                         \
   }                                                                            \
+  }
+
+// R2M_PAYLOAD_TYPE_ROWS(Type, "name", "doc", rows): the same for a type that can be split
+// into pixel rows; `rows` is a function `RowSpan(const Type&)`.
+#define R2M_PAYLOAD_TYPE_ROWS(CppType, Name, Doc, RowsOf)                                      \
+  namespace r2m::graph {                                                                       \
+  template <>                                                                                  \
+  inline const PayloadType& payload_type<CppType>() {                                          \
+    static const PayloadType descriptor{                                                       \
+        Name, typeid(CppType), Doc, [](const void* payload) { return RowsOf(*static_cast<const CppType*>(payload)); }}; \
+    return descriptor;                                                                         \
+  }                                                                                            \
   }
 
 struct Value {

@@ -45,6 +45,22 @@ class ProgressLine {
   std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
 };
 
+// What a distributed run exchanged, for bench/: the totals over all processes.
+void write_distribution(const std::filesystem::path& path, const graph::Cluster& cluster,
+                        const graph::ExchangeTotals& totals, const graph::RunResult& result, bool balance_by_cost) {
+  const int frames = std::max(1, result.frames_completed);
+  std::FILE* file = std::fopen(path.string().c_str(), "w");
+  if (!file) throw std::runtime_error("cannot write " + path.string());
+  fmt::print(file,
+             "{{\n  \"processes\": {},\n  \"balance\": \"{}\",\n  \"frames\": {},\n  \"wall_seconds\": {},\n"
+             "  \"bytes_sent\": {},\n  \"bytes_received\": {},\n  \"exchanges\": {},\n"
+             "  \"bytes_sent_per_frame\": {}\n}}\n",
+             cluster.size(), balance_by_cost ? "cost" : "equal", result.frames_completed,
+             result.profile->wall_seconds(), totals.bytes_sent, totals.bytes_received, totals.exchanges,
+             totals.bytes_sent / frames);
+  std::fclose(file);
+}
+
 }  // namespace
 
 graph::Pipeline load_pipeline(const LoadRequest& request) {
@@ -98,6 +114,15 @@ RunOutcome run_pipeline_request(const RunRequest& request) {
   }
   RunOutcome outcome;
   outcome.directory = request.out.value_or(std::filesystem::path("out") / pipeline.info.name);
+  graph::Cluster* cluster = request.cluster && request.cluster->size() > 1 ? request.cluster : nullptr;
+  const bool writes = cluster == nullptr || cluster->rank() == 0;
+  const bool quiet = request.quiet || !writes;
+  std::filesystem::path scratch;
+  if (!writes) {
+    scratch = std::filesystem::temp_directory_path() / fmt::format("r2m-rank{}-{}", cluster->rank(), getpid());
+    outcome.directory = scratch;
+    dump_options = {};
+  }
   graph::OutputFiles files(outcome.directory, dump_options);
   {
     graph::PipelineLoader loader(nodes::registry());
@@ -111,22 +136,36 @@ RunOutcome run_pipeline_request(const RunRequest& request) {
     outcome.video = video.is_relative() ? outcome.directory / video : video;
     break;
   }
-  if (!request.quiet) {
+  if (!quiet) {
     for (const std::string& note : pipeline.notes) spdlog::info("{}", note);
-    fmt::print(stderr, "rendering {} frames of '{}' at {}x{} into {}\n", pipeline.info.frame_count(),
-               pipeline.info.name, pipeline.info.width, pipeline.info.height, outcome.directory.string());
+    fmt::print(stderr, "rendering {} frames of '{}' at {}x{} into {}{}\n", pipeline.info.frame_count(),
+               pipeline.info.name, pipeline.info.width, pipeline.info.height, outcome.directory.string(),
+               cluster ? fmt::format(" on {} processes", cluster->size()) : "");
   }
 
-  ProgressLine progress(request.quiet);
+  ProgressLine progress(quiet);
   graph::RunOptions options;
   options.threads = request.threads;
   options.on_frame_done = [&](int done, int total) { progress.update(done, total); };
+  options.cluster = cluster;
+  options.balance_by_cost = request.balance_by_cost;
   graph::RunResult result = graph::run_pipeline(pipeline, options);
+  if (cluster && result.failure) cluster->mark_failed();
+  // Collective, so only on success: after a failure the other processes may be gone.
+  const graph::ExchangeTotals exchanged = cluster && !result.failure ? cluster->totals_of_all() : graph::ExchangeTotals{};
+  if (!writes) {
+    std::error_code ignored;
+    std::filesystem::remove_all(scratch, ignored);
+    outcome.exit_code = result.failure ? exit_failed : 0;
+    if (result.failure) fmt::print(stderr, "r2m: process {}: error: {}\n", cluster->rank(), result.failure->format());
+    return outcome;
+  }
 
   result.profile->write_trace(outcome.directory / "trace.json");
   result.profile->write_stats(outcome.directory / "stats.json", pipeline.info);
   outcome.wall_seconds = result.profile->wall_seconds();
   outcome.frames_completed = result.frames_completed;
+  if (cluster && !result.failure) write_distribution(outcome.directory / "distributed.json", *cluster, exchanged, result, request.balance_by_cost);
   if (!request.quiet) {
     fmt::print("{}", result.profile->summary_table());
     fmt::print("wall {:.2f} s for {} frames ({:.1f} frames/s); stats.json and trace.json in {}\n",

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "graph/cluster.h"
 #include "graph/pipeline.h"
 
 namespace r2m::app {
@@ -32,6 +33,11 @@ struct RunRequest {
   bool save_frames = false;
   std::vector<std::string> dumps;  // "aux", "maps"
   bool quiet = false;
+  // A distributed run (mpirun): process 0 writes the run directory; the others render their
+  // bands, run the rest of the pipeline as process 0 does, and write into a scratch folder
+  // removed at the end.
+  graph::Cluster* cluster = nullptr;
+  bool balance_by_cost = true;  // bands by the previous frames' measured cost, or equal
 };
 
 struct RunOutcome {

@@ -40,6 +40,16 @@ struct DisplayFrame {
 
 }  // namespace r2m::image
 
-R2M_PAYLOAD_TYPE(r2m::image::RadianceImage, "radiance", "linear RGB radiance per pixel")
+namespace r2m::image {
+// The framework writes the other processes' bands into an image a node rendered by band,
+// before anything downstream sees it: that is the one place an image is written after
+// it was handed on, hence the const_cast.
+inline graph::RowSpan radiance_rows(const RadianceImage& image) {
+  return {reinterpret_cast<std::byte*>(const_cast<glm::vec3*>(image.pixels.data())),
+          sizeof(glm::vec3) * static_cast<std::size_t>(image.width), image.height};
+}
+}  // namespace r2m::image
+
+R2M_PAYLOAD_TYPE_ROWS(r2m::image::RadianceImage, "radiance", "linear RGB radiance per pixel", r2m::image::radiance_rows)
 R2M_PAYLOAD_TYPE(r2m::image::DisplayFrame, "display_frame",
                  "tone-mapped frame: Y'CbCr 4:2:0 for encoders, with its linear luminance and tone curve")

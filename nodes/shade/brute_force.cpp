@@ -47,15 +47,19 @@ class BruteForce : public graph::Node {
     auto radiance = std::make_shared<image::RadianceImage>(gbuffer->width, gbuffer->height);
     ShadingStatistics statistics;
     if (tree && !tree->empty())
-      statistics = all_lights_pixels(*accel, *gbuffer, light_arrays_of(*tree), min_distance, offset, radiance->pixels);
+      statistics = all_lights_pixels(*accel, *gbuffer, light_arrays_of(*tree), min_distance, offset, radiance->pixels,
+                                     context.band());
     const std::uint64_t dynamic_rays =
-        add_dynamic_vpls(*accel, *gbuffer, dynamic.get(), min_distance, offset, radiance->pixels);
+        add_dynamic_vpls(*accel, *gbuffer, dynamic.get(), min_distance, offset, radiance->pixels, context.band());
     context.counter("mean_cut_size", statistics.mean_cut_size());
     context.counter("max_cut_size", statistics.max_cut_size);
     context.counter("shadow_rays", static_cast<double>(statistics.shadow_rays + dynamic_rays));
     context.frame_stat("mean_cut_size", statistics.mean_cut_size());
     context.output<image::RadianceImage>("radiance", std::move(radiance));
   }
+
+  // Every pixel from its own G-buffer entry and the whole tree.
+  bool renders_by_band() const override { return true; }
 
  private:
   float min_distance_fraction_;

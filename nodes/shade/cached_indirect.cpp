@@ -100,13 +100,14 @@ class CachedIndirect : public graph::Node {
     const std::span<const glm::vec3> direct_pixels = direct_radiance_of(direct.get(), *gbuffer);
     // Dynamic-object VPLs first: their light is part of the pixel a relative rule counts.
     const std::uint64_t dynamic_rays =
-        add_dynamic_vpls(*accel, *gbuffer, dynamic.get(), lightcut.min_distance, offset, radiance->pixels);
+        add_dynamic_vpls(*accel, *gbuffer, dynamic.get(), lightcut.min_distance, offset, radiance->pixels,
+                         context.band());
     ShadingStatistics published;
     if (tree && !tree->empty()) {
       if (per_pixel_) {
         published = lightcut_pixels(
-            {accel.get(), gbuffer.get(), tree.get(), lightcut, offset, thresholds, direct_pixels}, radiance->pixels,
-            cut_sizes);
+            {accel.get(), gbuffer.get(), tree.get(), lightcut, offset, thresholds, direct_pixels, context.band()},
+            radiance->pixels, cut_sizes);
       } else {
         published = shade_cached(context, *accel, *gbuffer, *tree, lightcut, offset, thresholds, radiance->pixels,
                                  cut_sizes);
@@ -122,6 +123,12 @@ class CachedIndirect : public graph::Node {
                            static_cast<float>(max_cut_));
     context.output<image::RadianceImage>("radiance", std::move(radiance));
   }
+
+  // Per pixel, a pixel's cut reads only its own G-buffer entry, threshold and direct light.
+  // The cache's records are not: where one is placed depends on the records of the whole
+  // frame and of earlier frames, so a band would place them differently; every process then
+  // computes the whole frame.
+  bool renders_by_band() const override { return per_pixel_; }
 
  private:
   ShadingStatistics shade_cached(graph::Context& context, const accel::AccelState& accel,

@@ -62,10 +62,12 @@ class DirectLight : public graph::Node {
 
     auto radiance = std::make_shared<image::RadianceImage>(gbuffer->width, gbuffer->height);
     std::atomic<std::uint64_t> shadow_rays{0};
+    const graph::RowBand rows = context.band().clamped(gbuffer->height);
     const int macroblocks_x = (gbuffer->width + 15) / 16;
-    const int macroblocks_y = (gbuffer->height + 15) / 16;
+    const int first_row = rows.begin / 16;
+    const int macroblocks_y = std::max(0, (rows.end + 15) / 16 - first_row);
     oneapi::tbb::parallel_for(0, macroblocks_x * macroblocks_y, [&](int macroblock) {
-      const int x0 = (macroblock % macroblocks_x) * 16, y0 = (macroblock / macroblocks_x) * 16;
+      const int x0 = (macroblock % macroblocks_x) * 16, y0 = (first_row + macroblock / macroblocks_x) * 16;
       std::uint64_t rays = 0;
       for (int y = y0; y < std::min(y0 + 16, gbuffer->height); ++y)
         for (int x = x0; x < std::min(x0 + 16, gbuffer->width); ++x) {
@@ -82,6 +84,9 @@ class DirectLight : public graph::Node {
     context.counter("emitter_samples", static_cast<double>(emitter_samples_.size()));
     context.output<image::RadianceImage>("radiance", std::move(radiance));
   }
+
+  // Each pixel from its own G-buffer entry and the shared emitter samples.
+  bool renders_by_band() const override { return true; }
 
  private:
   int area_samples_;

@@ -118,12 +118,15 @@ light::LightcutResult surface_lightcut(const accel::AccelState& accel, const lig
 namespace {
 
 template <class ShadePixel>
-ShadingStatistics for_each_macroblock(const camera::GBuffer& gbuffer, ShadePixel&& shade_pixel) {
+ShadingStatistics for_each_macroblock(const camera::GBuffer& gbuffer, graph::RowBand rows, ShadePixel&& shade_pixel) {
+  rows = rows.clamped(gbuffer.height);
   const int macroblocks_x = (gbuffer.width + 15) / 16;
-  const int macroblocks_y = (gbuffer.height + 15) / 16;
+  const int first_row = rows.begin / 16;
+  const int macroblocks_y = (rows.end + 15) / 16 - first_row;
+  if (macroblocks_y <= 0) return {};
   std::vector<ShadingStatistics> per_macroblock(static_cast<std::size_t>(macroblocks_x) * macroblocks_y);
   oneapi::tbb::parallel_for(0, macroblocks_x * macroblocks_y, [&](int macroblock) {
-    const int x0 = (macroblock % macroblocks_x) * 16, y0 = (macroblock / macroblocks_x) * 16;
+    const int x0 = (macroblock % macroblocks_x) * 16, y0 = (first_row + macroblock / macroblocks_x) * 16;
     ShadingStatistics& statistics = per_macroblock[static_cast<std::size_t>(macroblock)];
     for (int y = y0; y < std::min(y0 + 16, gbuffer.height); ++y)
       for (int x = x0; x < std::min(x0 + 16, gbuffer.width); ++x) {
@@ -142,7 +145,7 @@ ShadingStatistics lightcut_pixels(const PixelLightcutInputs& inputs, std::span<g
                                   std::span<float> cut_sizes) {
   oneapi::tbb::enumerable_thread_specific<LightcutWorkspace> workspaces;
   const camera::GBuffer& gbuffer = *inputs.gbuffer;
-  return for_each_macroblock(gbuffer, [&](std::size_t pixel, ShadingStatistics& statistics) {
+  return for_each_macroblock(gbuffer, inputs.rows, [&](std::size_t pixel, ShadingStatistics& statistics) {
     const float threshold = inputs.pixel_thresholds.empty() ? light::kRelativeThreshold
                                                             : inputs.pixel_thresholds[pixel];
     float outside_tree = image::luminance(radiance[pixel]);
@@ -162,11 +165,11 @@ ShadingStatistics lightcut_pixels(const PixelLightcutInputs& inputs, std::span<g
 
 ShadingStatistics all_lights_pixels(const accel::AccelState& accel, const camera::GBuffer& gbuffer,
                                     const LightArrays& lights, float min_distance, float ray_offset,
-                                    std::span<glm::vec3> radiance) {
+                                    std::span<glm::vec3> radiance, graph::RowBand rows) {
   if (lights.empty()) return {};
   const float min_distance_squared = light::detail::clamp_distance_squared(min_distance);
   const auto light_count = static_cast<std::uint32_t>(lights.size());
-  return for_each_macroblock(gbuffer, [&](std::size_t pixel, ShadingStatistics& statistics) {
+  return for_each_macroblock(gbuffer, rows, [&](std::size_t pixel, ShadingStatistics& statistics) {
     glm::dvec3 total(0.0);
     statistics.shadow_rays += sum_lights(accel, lights, gbuffer.position[pixel], gbuffer.shading_normal[pixel],
                                          gbuffer.geometric_normal[pixel], min_distance_squared, ray_offset, total);

@@ -15,6 +15,7 @@
 
 #include <glm/glm.hpp>
 
+#include "graph/band.h"
 #include "nodes/accel/accel.h"
 #include "nodes/camera/gbuffer.h"
 #include "nodes/light/lightcut.h"
@@ -125,6 +126,7 @@ struct PixelLightcutInputs {
   // The pixels' direct radiance (empty: none known). With what `radiance` already holds (e.g.
   // dynamic-object VPLs) it is the light outside the tree that the relative rule counts.
   std::span<const glm::vec3> direct_radiance;
+  graph::RowBand rows;  // only these rows are shaded (a node rendering by band); default all
 };
 
 // A lightcut at every hit pixel: `radiance` gets ρ/π·Σ (added), `cut_sizes` each pixel's cut.
@@ -133,10 +135,10 @@ struct PixelLightcutInputs {
 ShadingStatistics lightcut_pixels(const PixelLightcutInputs& inputs, std::span<glm::vec3> radiance,
                                   std::span<float> cut_sizes);
 
-// Every light of `lights` at every hit pixel, shadow rays as packets; `radiance` gets ρ/π·Σ
-// (added). Statistics count the lights as the cut size.
+// Every light of `lights` at every hit pixel of `rows`, shadow rays as packets; `radiance`
+// gets ρ/π·Σ (added). Statistics count the lights as the cut size.
 ShadingStatistics all_lights_pixels(const accel::AccelState& accel, const camera::GBuffer& gbuffer,
                                     const LightArrays& lights, float min_distance, float ray_offset,
-                                    std::span<glm::vec3> radiance);
+                                    std::span<glm::vec3> radiance, graph::RowBand rows = {});
 
 }  // namespace r2m::shade

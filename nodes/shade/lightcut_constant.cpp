@@ -74,11 +74,13 @@ class LightcutConstant : public graph::Node {
     const std::span<const glm::vec3> direct_pixels = direct_radiance_of(direct.get(), *gbuffer);
     // Dynamic-object VPLs first: their light is part of the pixel the 2 % are taken of.
     const std::uint64_t dynamic_rays =
-        add_dynamic_vpls(*accel, *gbuffer, dynamic.get(), options.min_distance, offset, radiance->pixels);
+        add_dynamic_vpls(*accel, *gbuffer, dynamic.get(), options.min_distance, offset, radiance->pixels,
+                         context.band());
     ShadingStatistics statistics;
     if (tree && !tree->empty())
-      statistics = lightcut_pixels({accel.get(), gbuffer.get(), tree.get(), options, offset, {}, direct_pixels},
-                                   radiance->pixels, cut_sizes);
+      statistics = lightcut_pixels(
+          {accel.get(), gbuffer.get(), tree.get(), options, offset, {}, direct_pixels, context.band()},
+          radiance->pixels, cut_sizes);
     const graph::OutputFiles* files = context.files();
     const std::vector<float> steering =
         files && files->options().aux ? steering_thresholds({}, radiance->pixels, direct_pixels, relative_threshold_)
@@ -87,6 +89,9 @@ class LightcutConstant : public graph::Node {
                            static_cast<float>(max_cut_));
     context.output<image::RadianceImage>("radiance", std::move(radiance));
   }
+
+  // A cut per pixel from that pixel's G-buffer entry and direct radiance alone.
+  bool renders_by_band() const override { return true; }
 
  private:
   float relative_threshold_;

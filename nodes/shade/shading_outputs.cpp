@@ -61,9 +61,9 @@ void publish_cut_statistics(graph::Context& context, const ShadingStatistics& st
 
 std::uint64_t add_dynamic_vpls(const accel::AccelState& accel, const camera::GBuffer& gbuffer,
                                const light::DynamicVpls* dynamic, float min_distance, float ray_offset,
-                               std::span<glm::vec3> radiance) {
+                               std::span<glm::vec3> radiance, graph::RowBand rows) {
   if (!dynamic || dynamic->lights.empty()) return 0;
-  return all_lights_pixels(accel, gbuffer, light_arrays_of(dynamic->lights), min_distance, ray_offset, radiance)
+  return all_lights_pixels(accel, gbuffer, light_arrays_of(dynamic->lights), min_distance, ray_offset, radiance, rows)
       .shadow_rays;
 }
 

@@ -36,11 +36,11 @@ void publish_cut_statistics(graph::Context& context, const ShadingStatistics& st
                             std::uint64_t extra_shadow_rays, const camera::GBuffer& gbuffer,
                             std::span<const float> cut_sizes, std::span<const float> thresholds, float cut_scale);
 
-// VPLs on dynamic objects, summed per pixel (plain instant radiosity, a shadow ray each) and
-// added to `radiance`; null or empty adds nothing. Returns the shadow rays cast.
+// VPLs on dynamic objects, summed per pixel of `rows` (plain instant radiosity, a shadow ray
+// each) and added to `radiance`; null or empty adds nothing. Returns the shadow rays cast.
 std::uint64_t add_dynamic_vpls(const accel::AccelState& accel, const camera::GBuffer& gbuffer,
                                const light::DynamicVpls* dynamic, float min_distance, float ray_offset,
-                               std::span<glm::vec3> radiance);
+                               std::span<glm::vec3> radiance, graph::RowBand rows = {});
 
 // The `stopping` parameter of the lightcut shaders (light::StoppingRule), one spec for all.
 graph::ParamSpec stopping_rule_parameter();
