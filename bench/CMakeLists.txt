@@ -46,3 +46,10 @@ if(TARGET r2m_sink)
     add_dependencies(coupling_speedup_bench r2m)
   endif()
 endif()
+if(TARGET r2m_distributed AND MPIEXEC_EXECUTABLE)
+  # Runs r2m under mpirun and models more machines from what it measured (issue 9).
+  r2m_bench(distributed_scaling_bench LIBS MPI::MPI_CXX nlohmann_json::nlohmann_json fmt::fmt)
+  target_compile_definitions(distributed_scaling_bench PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>"
+                             MPIEXEC="${MPIEXEC_EXECUTABLE}" R2M_BENCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  add_dependencies(distributed_scaling_bench r2m)
+endif()

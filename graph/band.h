@@ -1,6 +1,6 @@
 #pragma once
 // Bands of pixel rows: how a frame is split between the processes of a distributed run
-// (DESIGN.md "Distributed runs"). A node that renders by band computes only the rows of its
+// (README "Distributed runs"). A node that renders by band computes only the rows of its
 // Context::band(); the framework exchanges the rows of its outputs between the processes
 // after it ran, so every process then holds the whole image, and the rest of the pipeline
 // runs on every process as it would in one. Bands are whole macroblock rows (16 pixels),

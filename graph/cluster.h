@@ -1,5 +1,5 @@
 #pragma once
-// The processes of a distributed run, as the executor sees them (DESIGN.md "Distributed
+// The processes of a distributed run, as the executor sees them (README "Distributed
 // runs"). The graph library knows no MPI: app/distributed implements this over MPI, and a
 // run without one (or with one process) is the single-process program.
 //

@@ -20,6 +20,8 @@ add_subdirectory(coupling)
 
 add_subdirectory(compare)
 
+add_subdirectory(distributed)
+
 # libFuzzer targets: only in the clang build of `./r2m test --fuzz SECONDS` (build-fuzz/).
 if(R2M_FUZZ)
   add_subdirectory(fuzz)

@@ -1,6 +1,6 @@
 #pragma once
 // graph::Cluster over MPI (OpenMPI from Debian): `mpirun -np N r2m run PIPELINE` runs one
-// flow graph per process, each rendering its band of rows (DESIGN.md "Distributed runs").
+// flow graph per process, each rendering its band of rows (README "Distributed runs").
 //
 // One progress thread per process owns every exchange: it starts each one as non-blocking
 // collectives on its channel's own communicator (a duplicate of MPI_COMM_WORLD), polls them,

@@ -2,7 +2,8 @@
 // pixel, each with its own shadow ray (16-wide Embree occlusion packets), summed in light
 // order in double, which is exactly the sum a lightcut approximates. Dynamic-object VPLs are
 // added the same way. Distances are clamped at min_distance × the scene diagonal, as in the
-// lightcut shaders. Slow by design: pixels × VPLs shadow rays.
+// lightcut shaders. Slow by design: pixels × VPLs shadow rays. Under mpirun it renders by
+// band (README "Distributed runs").
 //
 // | parameter    | type | default | range  | doc                                               |
 // |--------------|------|---------|--------|---------------------------------------------------|

@@ -17,6 +17,8 @@
 // per_pixel strategy takes that estimate over the whole pixel (direct light included, as the
 // map's own 2 % floor does); a cache record has no single pixel and keeps its own estimate.
 // A cut never exceeds max_cut.
+// Under mpirun, per_pixel renders by band; the irradiance cache is computed whole on every
+// process, as its record placement depends on the whole frame (README "Distributed runs").
 //
 // VPLs on dynamic objects (`dynamic_vpls`) are not in the tree: they are summed per pixel as
 // plain instant radiosity, each with its shadow ray (16-wide Embree packets).

@@ -5,6 +5,8 @@
 // shadow ray each; emitter samples are traced as 16-wide occlusion packets. Emission seen
 // directly (the light itself) is added here too, so `radiance` is the whole direct image.
 // One task per 16x16 macroblock, like eye rays, so the work follows the encoder's grid.
+// Under mpirun it renders by band: only the macroblock rows of Context::band() (README
+// "Distributed runs").
 //
 // | parameter      | type    | default | range     | doc                                                   |
 // |----------------|---------|---------|-----------|-------------------------------------------------------|

@@ -18,6 +18,7 @@
 // Dynamic-object VPLs (`dynamic_vpls`) are summed per pixel with shadow rays, exactly as
 // cached_indirect does, so the two images differ only in how the tree's light is evaluated.
 // Distances are clamped at min_distance × the scene diagonal, as in cached_indirect.
+// Under mpirun it renders by band (README "Distributed runs").
 //
 // | parameter          | type    | default | range      | doc                                               |
 // |--------------------|---------|---------|------------|---------------------------------------------------|

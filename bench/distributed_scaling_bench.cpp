@@ -1,0 +1,238 @@
+// distributed_scaling_bench: what splitting frames into bands of rows between MPI processes
+// buys (issue 9), measured on this machine and extrapolated by a model built from those
+// measurements alone.
+//
+// It runs the pipeline (default: the coupled Cornell box with per-pixel lightcuts, whose
+// lightcuts render by band) as child `r2m run` processes with one worker thread each:
+//   - one process at resolutions R and 2R (the per-node costs' constant and per-pixel parts);
+//   - `mpirun -np 2` at R, with equal bands and with bands balanced by measured cost;
+// and `mpirun -np 2` of itself with --probe to time in-place allgathers of one band image
+// (latency alpha, bandwidth beta of the transport mpirun picked).
+//
+// Frame time is steady-state: from the trace, the time between the completion of frame 1 and
+// of the last frame, over the frames between (frame 0 and the scene set-up are left out).
+// Per-node costs are means over the same frames from stats.json.
+//
+// The model, per frame with N processes and P pixels:
+//   T(N, P) = T_rest(P) + T_band(P) / N + exchanges(N, P)
+//   T_x(P) = sum over the nodes of a + b P (fitted per node from R and 2R);
+//   exchanges = per band node, a ring allgather of the image (12 bytes a pixel) and one of
+//   the costs: (N - 1) (2 alpha + 12 P / (N beta)).
+// T_band is the nodes that render by band (band_rows in their counters), T_rest everything
+// the processes repeat (photons, tree, eye rays, tonemap, thresholds, encoder). There are no
+// halo rows, slice transfers or broadcasts: every other input is computed on every process.
+// The model's figure for 2 processes at R is printed beside the measured one.
+//
+//   build/bench/distributed_scaling_bench [--resolution 128x96] [--frames 8]
+//       [--pipeline pipelines/cornell-box.yaml] [--set node.parameter=value ...]
+#include <mpi.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string cpu_model() {
+  std::ifstream in("/proc/cpuinfo");
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
+  return "unknown CPU";
+}
+
+std::string load_average() {
+  std::ifstream in("/proc/loadavg");
+  std::string one, five;
+  in >> one >> five;
+  return one + " " + five;
+}
+
+// In-place allgather of `bytes` split in two, as a band exchange of two processes does.
+int probe(std::size_t bytes) {
+  int provided = 0;
+  MPI_Init_thread(nullptr, nullptr, MPI_THREAD_MULTIPLE, &provided);
+  int rank = 0, size = 1;
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &size);
+  const auto time_allgather = [&](std::size_t total) {
+    std::vector<char> buffer(std::max<std::size_t>(total, static_cast<std::size_t>(size)));
+    std::vector<int> counts(static_cast<std::size_t>(size)), displacements(static_cast<std::size_t>(size));
+    for (int r = 0; r < size; ++r) {
+      counts[r] = static_cast<int>(buffer.size() / size);
+      displacements[r] = r * counts[r];
+    }
+    double best = 1e30;
+    for (int repeat = 0; repeat < 25; ++repeat) {
+      MPI_Barrier(MPI_COMM_WORLD);
+      const double begin = MPI_Wtime();
+      MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, buffer.data(), counts.data(), displacements.data(), MPI_BYTE,
+                     MPI_COMM_WORLD);
+      best = std::min(best, MPI_Wtime() - begin);
+    }
+    return best;
+  };
+  const double small = time_allgather(16);
+  const double large = time_allgather(bytes);
+  if (rank == 0) fmt::print("{:.9g} {:.9g}\n", small, large);
+  MPI_Finalize();
+  return 0;
+}
+
+struct Run {
+  double frame_ms = 0;  // steady state
+  std::map<std::string, double> node_ms;
+  std::map<std::string, bool> band;  // node renders by band (in a distributed run)
+  double bytes_sent_per_frame = 0;
+  double exchanges_per_frame = 0;
+};
+
+std::string quoted(const std::string& s) { return "'" + s + "'"; }
+
+Run run(const std::string& launcher, const std::string& pipeline, const std::string& resolution, int frames,
+        const std::vector<std::string>& sets, const fs::path& out, const std::string& extra = "") {
+  std::string command = fmt::format("{}{} run {} --frames {} --resolution {} --threads 1 --quiet --out {} {}", launcher,
+                                    R2M_BINARY, quoted(pipeline), frames, resolution, quoted(out.string()), extra);
+  for (const std::string& set : sets) command += " --set " + quoted(set);
+  command += " > " + quoted((out.string() + ".log")) + " 2>&1";
+  if (std::system(command.c_str()) != 0) throw std::runtime_error("failed: " + command);
+  Run result;
+  const nlohmann::json trace = nlohmann::json::parse(std::ifstream(out / "trace.json"));
+  std::map<int, double> done;
+  for (const auto& event : trace["traceEvents"]) {
+    if (!event.contains("args") || !event["args"].contains("frame")) continue;
+    const int frame = event["args"]["frame"].get<int>();
+    done[frame] = std::max(done[frame], event["ts"].get<double>() + event["dur"].get<double>());
+  }
+  if (done.size() < 4) throw std::runtime_error("too few frames in " + (out / "trace.json").string());
+  result.frame_ms = (done.rbegin()->second - done.at(1)) / 1000.0 / (static_cast<double>(done.size()) - 2);
+  const nlohmann::json stats = nlohmann::json::parse(std::ifstream(out / "stats.json"));
+  int steady = 0;
+  for (const auto& frame : stats["frames"]) {
+    if (frame["index"].get<int>() < 2) continue;
+    ++steady;
+    for (const auto& [name, node] : frame["nodes"].items()) {
+      result.node_ms[name] += node["ms"].get<double>();
+      result.band[name] = result.band[name] || (node.contains("counters") && node["counters"].contains("band_rows"));
+    }
+  }
+  for (auto& [name, ms] : result.node_ms) ms /= std::max(1, steady);
+  if (fs::exists(out / "distributed.json")) {
+    const nlohmann::json distributed = nlohmann::json::parse(std::ifstream(out / "distributed.json"));
+    result.bytes_sent_per_frame = distributed["bytes_sent"].get<double>() / frames;
+    result.exchanges_per_frame = distributed["exchanges"].get<double>() / frames;
+  }
+  return result;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string pipeline = fs::path(R2M_BENCH_SOURCE_DIR) / "pipelines/cornell-box.yaml";
+  std::vector<std::string> sets;
+  bool default_sets = true;
+  int width = 128, height = 96, frames = 8;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    if (arg == "--probe" && i + 1 < argc) return probe(std::stoull(argv[++i]));
+    if (arg == "--pipeline" && i + 1 < argc) pipeline = argv[++i];
+    else if (arg == "--set" && i + 1 < argc) sets.push_back(argv[++i]), default_sets = false;
+    else if (arg == "--frames" && i + 1 < argc) frames = std::stoi(argv[++i]);
+    else if (arg == "--resolution" && i + 1 < argc) std::sscanf(argv[++i], "%dx%d", &width, &height);
+    else {
+      fmt::print(stderr, "usage: {} [--resolution WxH] [--frames N] [--pipeline P] [--set node.parameter=value]...\n",
+                 argv[0]);
+      return 2;
+    }
+  }
+  if (default_sets) sets.push_back("indirect.strategy=per_pixel");
+  const std::string root = getuid() == 0 ? "--allow-run-as-root " : "";
+  const std::string mpirun = fmt::format("{} {}--oversubscribe -np 2 ", MPIEXEC, root);
+  const fs::path out = fs::temp_directory_path() / fmt::format("r2m-distributed-bench-{}", getpid());
+  fs::create_directories(out);
+
+  fmt::print("distributed_scaling_bench: {}, {} cores, load {} (1 and 5 min)\n", cpu_model(),
+             std::thread::hardware_concurrency(), load_average());
+  fmt::print("pipeline {} ({}), {} frames, 1 worker thread per process\n\n", pipeline,
+             fmt::join(sets, " "), frames);
+  const std::string r1 = fmt::format("{}x{}", width, height), r2 = fmt::format("{}x{}", 2 * width, 2 * height);
+  const double p1 = static_cast<double>(width) * height, p2 = 4 * p1;
+  const Run one = run("", pipeline, r1, frames, sets, out / "one");
+  const Run one_large = run("", pipeline, r2, frames, sets, out / "one-large");
+  const Run two_equal = run(mpirun, pipeline, r1, frames, sets, out / "two-equal", "--balance equal");
+  const Run two_cost = run(mpirun, pipeline, r1, frames, sets, out / "two-cost", "--balance cost");
+
+  // The transport: in-place allgather of one band node's image at R.
+  const std::size_t image_bytes = static_cast<std::size_t>(p1) * 12;
+  const std::string probe_command =
+      fmt::format("{}{} --probe {} 2>/dev/null", mpirun, fs::read_symlink("/proc/self/exe").string(), image_bytes);
+  double alpha = 0, large = 0;
+  {
+    std::FILE* pipe = popen(probe_command.c_str(), "r");
+    if (!pipe || std::fscanf(pipe, "%lf %lf", &alpha, &large) != 2) throw std::runtime_error("probe failed");
+    pclose(pipe);
+  }
+  const double beta = (image_bytes / 2.0) / std::max(1e-9, large - alpha);  // bytes per second
+
+  // Per node: a + b P from R and 2R.
+  double rest_a = 0, rest_b = 0, band_a = 0, band_b = 0;
+  int band_nodes = 0;
+  for (const auto& [name, ms1] : one.node_ms) {
+    const double ms2 = one_large.node_ms.count(name) ? one_large.node_ms.at(name) : ms1;
+    const double b = std::max(0.0, (ms2 - ms1) / (p2 - p1));
+    const double a = std::max(0.0, ms1 - b * p1);
+    const bool band = two_cost.band.count(name) && two_cost.band.at(name);
+    (band ? band_a : rest_a) += a;
+    (band ? band_b : rest_b) += b;
+    band_nodes += band ? 1 : 0;
+  }
+  const auto model_ms = [&](int n, double pixels) {
+    const double exchange_s = band_nodes * (n - 1) * (2 * alpha + 12 * pixels / (n * beta));
+    return rest_a + rest_b * pixels + (band_a + band_b * pixels) / n + 1000 * exchange_s;
+  };
+
+  fmt::print("measured at {} (steady-state frame time)\n", r1);
+  fmt::print("  {:<28} {:>10} {:>11} {:>16} {:>10}\n", "", "frame ms", "efficiency", "bytes/frame", "exchanges");
+  const auto row = [&](const std::string& name, const Run& r, int n) {
+    fmt::print("  {:<28} {:>10.1f} {:>10.0f}% {:>16.0f} {:>10.0f}\n", name, r.frame_ms,
+               100 * one.frame_ms / (n * r.frame_ms), r.bytes_sent_per_frame, r.exchanges_per_frame);
+  };
+  row("1 process", one, 1);
+  row("2 processes, equal bands", two_equal, 2);
+  row("2 processes, bands by cost", two_cost, 2);
+  fmt::print("  bytes/frame: band rows sent, summed over the processes (no halos, slices or broadcasts:\n"
+             "  photons, tree, eye rays and the encoder run on every process)\n");
+  fmt::print("  per frame, 1 process: band nodes {:.1f} ms ({} nodes), the rest {:.1f} ms\n",
+             band_a + band_b * p1, band_nodes, rest_a + rest_b * p1);
+  fmt::print("  allgather of {} bytes in halves: {:.1f} us; latency alpha {:.1f} us, bandwidth beta {:.2f} GB/s\n\n",
+             image_bytes, large * 1e6, alpha * 1e6, beta / 1e9);
+
+  const double predicted_two = model_ms(2, p1);
+  fmt::print("model check at {}: 1 process {:.1f} ms predicted vs {:.1f} measured; 2 processes {:.1f} ms predicted vs "
+             "{:.1f} measured (bands by cost): {:+.1f} %\n\n",
+             r1, model_ms(1, p1), one.frame_ms, predicted_two, two_cost.frame_ms,
+             100 * (predicted_two - two_cost.frame_ms) / two_cost.frame_ms);
+
+  const double hd = 1280.0 * 720.0;
+  fmt::print("model at 1280x720 (links like this machine's; one process per machine, 1 thread)\n");
+  fmt::print("  {:>9} {:>12} {:>11} {:>18}\n", "machines", "frame ms", "efficiency", "bytes sent/frame");
+  for (int n : {1, 2, 4, 8, 16, 32, 64})
+    fmt::print("  {:>9} {:>12.0f} {:>10.0f}% {:>18.0f}\n", n, model_ms(n, hd), 100 * model_ms(1, hd) / (n * model_ms(n, hd)),
+               band_nodes * 12 * hd * (n - 1));
+  fmt::print("  limit: the repeated work, {:.0f} ms a frame at 1280x720, which no number of machines divides\n",
+             rest_a + rest_b * hd);
+  fs::remove_all(out);
+  return 0;
+}
