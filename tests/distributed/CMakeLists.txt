@@ -1,5 +1,6 @@
-# Distributed runs (mpirun): only when r2m was built with MPI.
-if(TARGET r2m_distributed AND MPIEXEC_EXECUTABLE)
+# Distributed runs (mpirun): only when r2m was built with MPI, and not in the sanitizer builds,
+# where OpenMPI itself is not instrumented (whether it runs clean under ASan/LSan/TSan is untested).
+if(TARGET r2m_distributed AND MPIEXEC_EXECUTABLE AND NOT R2M_SANITIZE)
   set(bit_identical ${CMAKE_CURRENT_SOURCE_DIR}/bit_identical.sh $<TARGET_FILE:r2m> ${MPIEXEC_EXECUTABLE})
   # Lightcuts per pixel (lightcut_constant) and direct light rendered by band.
   add_test(NAME distributed_reference_two_processes
