@@ -106,30 +106,38 @@ inline void idct_row(std::int16_t* row) {
 
 // All eight columns at once, as int32 lanes (one AVX2 register per row of the block). The
 // decoder skips zero terms, which adds nothing, so the unconditional form is identical.
+// The sums are taken modulo 2^32 (unsigned, then C++20's modular conversion back): a block of
+// saturated coefficients (all 64 at +-2048) leaves the row pass with values near the int16
+// limits, whose eight-term column sums exceed int32. The SIMD pass wraps there (paddd), and
+// signed overflow in the scalar one was undefined behaviour (UBSan found it in the
+// saturation test), so both now wrap alike, by definition.
 inline void idct_columns(const std::int16_t* block, int (&out)[8][8]) {
-  int a0[8], a1[8], a2[8], a3[8], b0[8], b1[8], b2[8], b3[8];
+  using wrapping = std::uint32_t;
+  auto term = [](int weight, int coefficient) { return static_cast<wrapping>(weight * coefficient); };
+  wrapping a0[8], a1[8], a2[8], a3[8], b0[8], b1[8], b2[8], b3[8];
   for (int i = 0; i < 8; ++i) {
     const int c0 = block[i], c1 = block[8 + i], c2 = block[16 + i], c3 = block[24 + i];
     const int c4 = block[32 + i], c5 = block[40 + i], c6 = block[48 + i], c7 = block[56 + i];
-    const int base = W4 * (c0 + ((1 << (kColumnShift - 1)) / W4));
-    a0[i] = base + W2 * c2 + W4 * c4 + W6 * c6;
-    a1[i] = base + W6 * c2 - W4 * c4 - W2 * c6;
-    a2[i] = base - W6 * c2 - W4 * c4 + W2 * c6;
-    a3[i] = base - W2 * c2 + W4 * c4 - W6 * c6;
-    b0[i] = W1 * c1 + W3 * c3 + W5 * c5 + W7 * c7;
-    b1[i] = W3 * c1 - W7 * c3 - W1 * c5 - W5 * c7;
-    b2[i] = W5 * c1 - W1 * c3 + W7 * c5 + W3 * c7;
-    b3[i] = W7 * c1 - W5 * c3 + W3 * c5 - W1 * c7;
+    const wrapping base = term(W4, c0 + ((1 << (kColumnShift - 1)) / W4));
+    a0[i] = base + term(W2, c2) + term(W4, c4) + term(W6, c6);
+    a1[i] = base + term(W6, c2) - term(W4, c4) - term(W2, c6);
+    a2[i] = base - term(W6, c2) - term(W4, c4) + term(W2, c6);
+    a3[i] = base - term(W2, c2) + term(W4, c4) - term(W6, c6);
+    b0[i] = term(W1, c1) + term(W3, c3) + term(W5, c5) + term(W7, c7);
+    b1[i] = term(W3, c1) - term(W7, c3) - term(W1, c5) - term(W5, c7);
+    b2[i] = term(W5, c1) - term(W1, c3) + term(W7, c5) + term(W3, c7);
+    b3[i] = term(W7, c1) - term(W5, c3) + term(W3, c5) - term(W1, c7);
   }
+  auto shifted = [](wrapping sum) { return static_cast<int>(sum) >> kColumnShift; };
   for (int i = 0; i < 8; ++i) {
-    out[0][i] = (a0[i] + b0[i]) >> kColumnShift;
-    out[1][i] = (a1[i] + b1[i]) >> kColumnShift;
-    out[2][i] = (a2[i] + b2[i]) >> kColumnShift;
-    out[3][i] = (a3[i] + b3[i]) >> kColumnShift;
-    out[4][i] = (a3[i] - b3[i]) >> kColumnShift;
-    out[5][i] = (a2[i] - b2[i]) >> kColumnShift;
-    out[6][i] = (a1[i] - b1[i]) >> kColumnShift;
-    out[7][i] = (a0[i] - b0[i]) >> kColumnShift;
+    out[0][i] = shifted(a0[i] + b0[i]);
+    out[1][i] = shifted(a1[i] + b1[i]);
+    out[2][i] = shifted(a2[i] + b2[i]);
+    out[3][i] = shifted(a3[i] + b3[i]);
+    out[4][i] = shifted(a3[i] - b3[i]);
+    out[5][i] = shifted(a2[i] - b2[i]);
+    out[6][i] = shifted(a1[i] - b1[i]);
+    out[7][i] = shifted(a0[i] - b0[i]);
   }
 }
 
