@@ -186,21 +186,31 @@ int main(int argc, char** argv) {
   }
   const double beta = (image_bytes / 2.0) / std::max(1e-9, large - alpha);  // bytes per second
 
-  // Per node: a + b P from R and 2R.
-  double rest_a = 0, rest_b = 0, band_a = 0, band_b = 0;
+  // Per node: a + b P from R and 2R; a cost that grew faster than the pixels is taken as
+  // proportional at the 2R rate (the nearer one to 1280x720).
+  double rest_a = 0, rest_b = 0, band_a = 0, band_b = 0, rest_at_r = 0, band_at_r = 0;
   int band_nodes = 0;
+  std::vector<std::pair<double, std::string>> repeated_at_hd;  // ms at 1280x720, node
   for (const auto& [name, ms1] : one.node_ms) {
     const double ms2 = one_large.node_ms.count(name) ? one_large.node_ms.at(name) : ms1;
-    const double b = std::max(0.0, (ms2 - ms1) / (p2 - p1));
-    const double a = std::max(0.0, ms1 - b * p1);
+    double b = std::max(0.0, (ms2 - ms1) / (p2 - p1));
+    double a = ms1 - b * p1;
+    if (a < 0) a = 0, b = ms2 / p2;
     const bool band = two_cost.band.count(name) && two_cost.band.at(name);
     (band ? band_a : rest_a) += a;
     (band ? band_b : rest_b) += b;
+    (band ? band_at_r : rest_at_r) += ms1;
     band_nodes += band ? 1 : 0;
+    if (!band) repeated_at_hd.emplace_back(a + b * 1280.0 * 720.0, name);
   }
+  std::sort(repeated_at_hd.rbegin(), repeated_at_hd.rend());
+  const auto exchange_ms = [&](int n, double pixels) {
+    return 1000 * band_nodes * (n - 1) * (2 * alpha + 12 * pixels / (n * beta));
+  };
+  // At R the measured per-node costs themselves; elsewhere the fit.
+  const auto model_at_r = [&](int n) { return rest_at_r + band_at_r / n + exchange_ms(n, p1); };
   const auto model_ms = [&](int n, double pixels) {
-    const double exchange_s = band_nodes * (n - 1) * (2 * alpha + 12 * pixels / (n * beta));
-    return rest_a + rest_b * pixels + (band_a + band_b * pixels) / n + 1000 * exchange_s;
+    return rest_a + rest_b * pixels + (band_a + band_b * pixels) / n + exchange_ms(n, pixels);
   };
 
   fmt::print("measured at {} (steady-state frame time)\n", r1);
@@ -214,16 +224,18 @@ int main(int argc, char** argv) {
   row("2 processes, bands by cost", two_cost, 2);
   fmt::print("  bytes/frame: band rows sent, summed over the processes (no halos, slices or broadcasts:\n"
              "  photons, tree, eye rays and the encoder run on every process)\n");
-  fmt::print("  per frame, 1 process: band nodes {:.1f} ms ({} nodes), the rest {:.1f} ms\n",
-             band_a + band_b * p1, band_nodes, rest_a + rest_b * p1);
+  fmt::print("  per frame, 1 process: band nodes {:.1f} ms ({} nodes), the rest {:.1f} ms\n", band_at_r, band_nodes,
+             rest_at_r);
   fmt::print("  allgather of {} bytes in halves: {:.1f} us; latency alpha {:.1f} us, bandwidth beta {:.2f} GB/s\n\n",
              image_bytes, large * 1e6, alpha * 1e6, beta / 1e9);
 
-  const double predicted_two = model_ms(2, p1);
+  const double predicted_two = model_at_r(2);
   fmt::print("model check at {}: 1 process {:.1f} ms predicted vs {:.1f} measured; 2 processes {:.1f} ms predicted vs "
-             "{:.1f} measured (bands by cost): {:+.1f} %\n\n",
-             r1, model_ms(1, p1), one.frame_ms, predicted_two, two_cost.frame_ms,
+             "{:.1f} measured (bands by cost): {:+.1f} %\n",
+             r1, model_at_r(1), one.frame_ms, predicted_two, two_cost.frame_ms,
              100 * (predicted_two - two_cost.frame_ms) / two_cost.frame_ms);
+  fmt::print("(the model assumes each process has a core to itself: under a load average above the core count the\n"
+             " processes share the cores with others and 2 cannot run twice as fast as 1)\n\n");
 
   const double hd = 1280.0 * 720.0;
   fmt::print("model at 1280x720 (links like this machine's; one process per machine, 1 thread)\n");
@@ -231,8 +243,11 @@ int main(int argc, char** argv) {
   for (int n : {1, 2, 4, 8, 16, 32, 64})
     fmt::print("  {:>9} {:>12.0f} {:>10.0f}% {:>18.0f}\n", n, model_ms(n, hd), 100 * model_ms(1, hd) / (n * model_ms(n, hd)),
                band_nodes * 12 * hd * (n - 1));
-  fmt::print("  limit: the repeated work, {:.0f} ms a frame at 1280x720, which no number of machines divides\n",
+  fmt::print("  limit: the repeated work, {:.0f} ms a frame at 1280x720, which no number of machines divides:\n ",
              rest_a + rest_b * hd);
+  for (std::size_t i = 0; i < std::min<std::size_t>(4, repeated_at_hd.size()); ++i)
+    fmt::print(" {} {:.0f} ms", repeated_at_hd[i].second, repeated_at_hd[i].first);
+  fmt::print("\n");
   fs::remove_all(out);
   return 0;
 }

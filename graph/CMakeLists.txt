@@ -3,4 +3,4 @@ add_library(r2m_graph STATIC
   pipeline.cpp profiler.cpp registry.cpp)
 target_link_libraries(r2m_graph PUBLIC r2m_deps)
 
-r2m_test(graph_test SOURCES graph_test.cpp band_test.cpp LIBS r2m_graph)
+r2m_test(graph_test SOURCES graph_test.cpp band_test.cpp distributed_test.cpp LIBS r2m_graph)

@@ -1,0 +1,251 @@
+// The executor's side of a distributed run without MPI: several "processes" as threads in
+// this one, joined by an in-memory cluster, each running the same pipeline with one worker
+// thread. Nodes that render by band must see bands that tile the frame, and every process
+// must end with the single-process values, however the processes' nodes interleave.
+#include <condition_variable>
+#include <map>
+#include <mutex>
+#include <thread>
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include "graph/cluster.h"
+#include "graph/executor.h"
+#include "graph/pipeline.h"
+
+namespace r2m::graph {
+
+// One value per pixel row.
+struct TestRows {
+  std::vector<std::int64_t> rows;
+};
+
+inline RowSpan test_rows_of(const TestRows& image) {
+  return {reinterpret_cast<std::byte*>(const_cast<std::int64_t*>(image.rows.data())), sizeof(std::int64_t),
+          static_cast<int>(image.rows.size())};
+}
+
+}  // namespace r2m::graph
+
+R2M_PAYLOAD_TYPE_ROWS(r2m::graph::TestRows, "test_rows", "a value per pixel row, for distributed tests",
+                      r2m::graph::test_rows_of)
+
+namespace r2m::graph {
+namespace {
+
+// Row r of frame f is (f + 1) * 1000 + r * `scale`, computed only inside the band; the cost
+// of a row grows with its index so that balancing by cost moves the boundary.
+class BandRows : public Node {
+ public:
+  explicit BandRows(const NodeSetup& setup)
+      : height_(setup.pipeline->height), scale_(setup.parameters.integer("scale")) {}
+  void process(Context& context) override {
+    auto image = std::make_shared<TestRows>();
+    image->rows.assign(static_cast<std::size_t>(height_), 0);
+    const RowBand band = context.band().clamped(height_);
+    volatile std::int64_t spin = 0;
+    for (int r = band.begin; r < band.end; ++r) {
+      for (int i = 0; i < r * 2000; ++i) spin = spin + i;
+      image->rows[static_cast<std::size_t>(r)] = (context.frame() + 1) * 1000 + r * scale_;
+    }
+    context.output<TestRows>("rows", std::move(image));
+  }
+  bool renders_by_band() const override { return true; }
+
+ private:
+  int height_;
+  std::int64_t scale_;
+};
+
+const NodeDescriptor band_rows_descriptor{
+    .type_name = "test_band_rows",
+    .doc = "a value per row, by band",
+    .outputs = {port<TestRows>("rows", "the rows")},
+    .parameters = {{.name = "scale", .kind = ParamKind::integer, .default_value = "1", .min = 1, .max = 100,
+                    .doc = "row multiplier"}},
+    .create = &create_node<BandRows>};
+
+// The sum of every row of both inputs, per frame, for the test to compare.
+std::mutex sums_mutex;
+std::map<int, std::map<int, std::int64_t>> sums;  // process -> frame -> sum
+
+class RowsSum : public Node {
+ public:
+  explicit RowsSum(const NodeSetup& setup) : process_(static_cast<int>(setup.parameters.integer("process"))) {}
+  void process(Context& context) override {
+    std::int64_t sum = 0;
+    for (const char* port : {"a", "b"})
+      for (std::size_t r = 0; r < context.input<TestRows>(port)->rows.size(); ++r)
+        sum += context.input<TestRows>(port)->rows[r] * static_cast<std::int64_t>(r + 1);
+    std::lock_guard lock(sums_mutex);
+    sums[process_][context.frame()] = sum;
+  }
+
+ private:
+  int process_;
+};
+
+const NodeDescriptor rows_sum_descriptor{
+    .type_name = "test_rows_sum",
+    .doc = "records the weighted sum of its inputs' rows",
+    .inputs = {port<TestRows>("a", "rows"), port<TestRows>("b", "rows")},
+    .parameters = {{.name = "process", .kind = ParamKind::integer, .default_value = "0", .min = 0, .max = 64,
+                    .doc = "which process records"}},
+    .side_effect = true,
+    .stateful = true,
+    .create = &create_node<RowsSum>};
+
+// Processes as threads: an exchange completes once every process posted its turn on the
+// channel, each buffer then holding every process's band.
+class Hub {
+ public:
+  explicit Hub(int processes) : processes_(processes) {}
+  ~Hub() {
+    for (std::thread& t : callbacks_) t.join();
+  }
+  int processes() const { return processes_; }
+
+  void post(int channel, int rank, BandExchange exchange) {
+    std::vector<BandExchange> complete;
+    {
+      std::lock_guard lock(mutex_);
+      Turn& turn = turns_[channel][sequence_[{channel, rank}]++];
+      turn.posted.resize(static_cast<std::size_t>(processes_));
+      turn.posted[static_cast<std::size_t>(rank)] = std::move(exchange);
+      if (++turn.count < processes_) return;
+      complete = std::move(turn.posted);
+    }
+    std::vector<double> seconds;
+    for (const BandExchange& e : complete) seconds.push_back(e.seconds);
+    for (int from = 0; from < processes_; ++from)
+      for (int to = 0; to < processes_; ++to) {
+        if (from == to) continue;
+        const BandExchange& source = complete[static_cast<std::size_t>(from)];
+        const BandExchange& target = complete[static_cast<std::size_t>(to)];
+        for (std::size_t b = 0; b < source.buffers.size(); ++b) {
+          const RowBand band = source.bands[static_cast<std::size_t>(from)].clamped(source.buffers[b].rows);
+          std::copy_n(source.buffers[b].first + band.begin * source.buffers[b].row_bytes,
+                      band.rows() * source.buffers[b].row_bytes,
+                      target.buffers[b].first + band.begin * target.buffers[b].row_bytes);
+        }
+      }
+    // Called back from another thread, as an MPI progress thread would.
+    std::lock_guard lock(mutex_);
+    callbacks_.emplace_back([complete = std::move(complete), seconds]() mutable {
+      for (BandExchange& e : complete) e.done(seconds, {});
+    });
+  }
+
+ private:
+  struct Turn {
+    std::vector<BandExchange> posted;
+    int count = 0;
+  };
+  int processes_;
+  std::mutex mutex_;
+  std::map<int, std::map<int, Turn>> turns_;
+  std::map<std::pair<int, int>, int> sequence_;
+  std::vector<std::thread> callbacks_;
+};
+
+class HubChannel : public BandChannel {
+ public:
+  HubChannel(Hub& hub, int channel, int rank) : hub_(hub), channel_(channel), rank_(rank) {}
+  void post(BandExchange exchange) override { hub_.post(channel_, rank_, std::move(exchange)); }
+
+ private:
+  Hub& hub_;
+  int channel_, rank_;
+};
+
+class HubCluster : public Cluster {
+ public:
+  HubCluster(Hub& hub, int rank) : hub_(hub), rank_(rank) {}
+  int rank() const override { return rank_; }
+  int size() const override { return hub_.processes(); }
+  std::unique_ptr<BandChannel> open_channel(const std::string&) override {
+    return std::make_unique<HubChannel>(hub_, channels_++, rank_);
+  }
+  ExchangeTotals totals() const override { return {}; }
+  ExchangeTotals totals_of_all() const override { return {}; }
+  void mark_failed() override {}
+
+ private:
+  Hub& hub_;
+  int rank_;
+  int channels_ = 0;
+};
+
+Registry band_registry() {
+  Registry registry;
+  registry.add(band_rows_descriptor);
+  registry.add(rows_sum_descriptor);
+  return registry;
+}
+
+// Two band nodes, so a process with one worker may run either first.
+RunResult run_process(Cluster* cluster, int process, bool balance_by_cost) {
+  static Registry registry = band_registry();
+  PipelineLoader loader(registry);
+  Diagnostics diagnostics;
+  Pipeline pipeline = loader.parse_text(fmt::format(R"(
+frames: 10
+resolution: [16, 160]
+max_frames_in_flight: 2
+nodes:
+  first: {{type: test_band_rows, scale: 1}}
+  second: {{type: test_band_rows, scale: 3}}
+  sum: {{type: test_rows_sum, process: {}}}
+edges:
+  - first -> sum.a
+  - second -> sum.b
+)",
+                                                    process),
+                                        "band.yaml", diagnostics);
+  loader.create(pipeline, diagnostics);
+  loader.apply_parameters(pipeline, {}, diagnostics);
+  loader.link(pipeline, diagnostics);
+  loader.validate(pipeline, diagnostics);
+  loader.instantiate(pipeline, nullptr, diagnostics);
+  EXPECT_TRUE(diagnostics.empty()) << diagnostics.format();
+  RunOptions options;
+  options.threads = 1;
+  options.cluster = cluster;
+  options.balance_by_cost = balance_by_cost;
+  return run_pipeline(pipeline, options);
+}
+
+void expect_every_process_has_the_single_process_sums(int processes, bool balance_by_cost) {
+  {
+    std::lock_guard lock(sums_mutex);
+    sums.clear();
+  }
+  const RunResult single = run_process(nullptr, 63, balance_by_cost);
+  ASSERT_FALSE(single.failure);
+  Hub hub(processes);
+  std::vector<std::thread> threads;
+  std::vector<RunResult> results(static_cast<std::size_t>(processes));
+  std::vector<std::unique_ptr<HubCluster>> clusters;
+  for (int p = 0; p < processes; ++p) clusters.push_back(std::make_unique<HubCluster>(hub, p));
+  for (int p = 0; p < processes; ++p)
+    threads.emplace_back([&, p] { results[static_cast<std::size_t>(p)] = run_process(clusters[p].get(), p, balance_by_cost); });
+  for (std::thread& t : threads) t.join();
+  std::lock_guard lock(sums_mutex);
+  ASSERT_EQ(sums[63].size(), 10u);
+  for (int p = 0; p < processes; ++p) {
+    EXPECT_FALSE(results[static_cast<std::size_t>(p)].failure) << "process " << p;
+    EXPECT_EQ(sums[p], sums[63]) << "process " << p;
+  }
+}
+
+TEST(DistributedExecutor, EveryProcessEndsWithTheSingleProcessRowsEqualBands) {
+  expect_every_process_has_the_single_process_sums(2, false);
+}
+
+TEST(DistributedExecutor, EveryProcessEndsWithTheSingleProcessRowsBandsByCost) {
+  expect_every_process_has_the_single_process_sums(3, true);
+}
+
+}  // namespace
+}  // namespace r2m::graph
