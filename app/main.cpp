@@ -127,6 +127,8 @@ int main(int argc, char** argv) {
   std::unique_ptr<graph::Cluster> cluster;
   try {
     cluster = join_cluster(argc, argv);
+    // The other processes load and run what process 0 does: their notes would only repeat its own.
+    if (cluster && cluster->rank() > 0) spdlog::set_level(spdlog::level::warn);
   } catch (const std::exception& e) {
     fmt::print(stderr, "r2m: error: {}\n", e.what());
     return exit_failed;
