@@ -144,7 +144,26 @@ LightTree LightTree::from_topology(std::span<const Vpl> lights, const Topology& 
     node.second_child = second;
     tree.luminances_[index] = static_cast<float>(glm::dot(kLuminanceWeightsDouble, sums[index]));
   }
+  tree.derive_walk_layout();
   return tree;
+}
+
+void LightTree::derive_walk_layout() {
+  const auto cluster_of = [&](std::uint32_t index) {
+    const LightTreeNode& node = nodes_[index];
+    return LightcutCluster{node.lower, node.cone_cos_half_angle, node.upper, index, node.intensity,
+                           detail::Frame(node.cone_axis)};
+  };
+  children_.resize(nodes_.size() - light_count_);
+  for (std::size_t index = light_count_; index < nodes_.size(); ++index) {
+    const LightTreeNode& node = nodes_[index];
+    NodeChildren& record = children_[index - light_count_];
+    record.child[0] = cluster_of(node.first_child);
+    record.child[1] = cluster_of(node.second_child);
+    record.second_emitter = emitters_[nodes_[node.second_child].representative];
+    record.intensity = node.intensity;
+  }
+  root_cluster_ = nodes_.empty() ? LightcutCluster{} : cluster_of(root());
 }
 
 std::uint32_t LightTree::update_intensities(std::span<const glm::vec3> leaf_intensities,
@@ -173,6 +192,7 @@ std::uint32_t LightTree::update_intensities(std::span<const glm::vec3> leaf_inte
     // Children were updated first, so this also carries their swaps up the tree.
     node.representative = nodes_[node.first_child].representative;
   }
+  derive_walk_layout();
   return swaps;
 }
 

@@ -9,6 +9,7 @@
 // Invariant: an internal node's representative is its *first* child's representative. A
 // representative swap (§3.3) therefore just exchanges the two child slots, and a
 // representative is always a leaf of the node's subtree.
+#include <cmath>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -39,6 +40,46 @@ struct EmitterGeometry {
   EmitterKind kind = EmitterKind::oriented_cosine;
   glm::vec3 normal{0.0f, 0.0f, 1.0f};
 };
+
+namespace detail {
+
+// Orthonormal basis with `axis` as its third vector (Duff et al. 2017, branch free).
+struct Frame {
+  glm::vec3 tangent{1.0f, 0.0f, 0.0f}, bitangent{0.0f, 1.0f, 0.0f}, axis{0.0f, 0.0f, 1.0f};
+  Frame() = default;
+  explicit Frame(const glm::vec3& unit_axis) : axis(unit_axis) {
+    const float sign = std::copysign(1.0f, unit_axis.z);
+    const float a = -1.0f / (sign + unit_axis.z);
+    const float b = unit_axis.x * unit_axis.y * a;
+    tangent = {1.0f + sign * unit_axis.x * unit_axis.x * a, sign * b, -sign * unit_axis.x};
+    bitangent = {b, sign + unit_axis.y * unit_axis.y * a, -unit_axis.y};
+  }
+};
+
+}  // namespace detail
+
+// What a lightcut needs to bound a cluster, with the frame of its normal cone precomputed
+// (the bound of the lights' cosine works in that frame; computing it per bound cost a
+// division and a dozen operations at every refinement).
+struct LightcutCluster {
+  glm::vec3 lower{0.0f};
+  float cone_cos_half_angle = 1.0f;
+  glm::vec3 upper{0.0f};
+  std::uint32_t node = kNoNode;
+  glm::vec3 intensity{0.0f};
+  detail::Frame cone;
+};
+
+// Everything refining an internal node reads, in four adjacent cache lines: the node's own
+// intensity, both children's bound data and the second child's representative (the first
+// child's is the node's). The heap walk of a lightcut jumps to a node it popped; with the
+// LightTreeNode layout that was three dependent, scattered loads (node, children, emitter).
+struct alignas(64) NodeChildren {
+  LightcutCluster child[2];
+  EmitterGeometry second_emitter;
+  glm::vec3 intensity{0.0f};
+};
+static_assert(sizeof(NodeChildren) == 256);
 
 enum class TreeBuild : std::uint8_t {
   greedy,    // bottom-up, always merging the cheapest pair (Walter et al.'s construction)
@@ -80,6 +121,12 @@ class LightTree {
   float node_luminance(std::uint32_t index) const { return luminances_[index]; }
   const EmitterGeometry& emitter(std::uint32_t light) const { return emitters_[light]; }
   std::span<const EmitterGeometry> emitters() const { return emitters_; }
+  // The walk layout (see NodeChildren): the refinement record of an internal node, and the
+  // root as a cluster. Kept in step with the nodes by the builders and update_intensities.
+  const NodeChildren& children_of(std::uint32_t internal_node) const {
+    return children_[internal_node - light_count_];
+  }
+  const LightcutCluster& root_cluster() const { return root_cluster_; }
 
   // Whether `lights` have exactly the positions, normals and kinds this tree was built over
   // (after the same normalisation), i.e. whether its topology still applies to them.
@@ -103,8 +150,12 @@ class LightTree {
                                  std::uint64_t seed);
 
  private:
+  void derive_walk_layout();
+
   std::uint32_t light_count_ = 0;
   std::vector<LightTreeNode> nodes_;
+  std::vector<NodeChildren> children_;
+  LightcutCluster root_cluster_;
   std::vector<float> luminances_;
   std::vector<EmitterGeometry> emitters_;
 };

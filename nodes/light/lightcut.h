@@ -16,6 +16,7 @@
 // shading point to the light), taken as a template parameter so the hot loop makes direct
 // calls; offsetting the ray origin against self-intersection is the caller's business.
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -66,15 +67,86 @@ struct LightcutResult {
   std::uint32_t shadow_rays = 0;
 };
 
+namespace detail {
+
+// The priority queue of a cut: a 4-ary max-heap of 64-bit keys, the bound's bits above the
+// complemented node index, so that one integer comparison gives the order "largest bound
+// first, ties to the smaller node" (non-negative floats order as their bits). The order is
+// total, so the pops (and thus the cuts) are those of any heap with that order; four
+// children per level halve the depth of a binary heap's unpredictable branch chain, and the
+// slots past the end hold key 0, below every real key, so a node's four children are
+// compared without counting them. Fixed capacity: reserve() once per cut, no allocation.
+class CutHeap {
+ public:
+  struct Entry {
+    std::uint64_t key = 0;
+    std::uint32_t geometry_slot = 0;  // where evaluate_lightcut keeps the cluster's cos θ_x · G · V
+  };
+
+  static std::uint64_t key(float bound, std::uint32_t node) {
+    // + 0.0f turns a -0 bound (a clamp can return one) into +0, whose bits sort first.
+    return (static_cast<std::uint64_t>(std::bit_cast<std::uint32_t>(bound + 0.0f)) << 32) |
+           (0xffffffffu - node);
+  }
+  static float bound_of(const Entry& entry) { return std::bit_cast<float>(static_cast<std::uint32_t>(entry.key >> 32)); }
+  static std::uint32_t node_of(const Entry& entry) {
+    return 0xffffffffu - static_cast<std::uint32_t>(entry.key & 0xffffffffu);
+  }
+
+  // Empties the heap and makes room for `capacity` entries.
+  void reset(std::size_t capacity) {
+    std::fill(entries_.begin(), entries_.begin() + static_cast<std::ptrdiff_t>(size_), Entry{});
+    size_ = 0;
+    if (entries_.size() < capacity + 4) entries_.assign(capacity + 4, Entry{});
+  }
+  bool empty() const { return size_ == 0; }
+  std::size_t size() const { return size_; }
+  const Entry& top() const { return entries_[0]; }
+  std::span<const Entry> entries() const { return {entries_.data(), size_}; }
+
+  void push(const Entry& entry) {
+    std::size_t hole = size_++;
+    while (hole > 0) {
+      const std::size_t parent = (hole - 1) / 4;
+      if (entries_[parent].key > entry.key) break;
+      entries_[hole] = entries_[parent];
+      hole = parent;
+    }
+    entries_[hole] = entry;
+  }
+
+  Entry pop() {
+    const Entry top = entries_[0];
+    const Entry last = entries_[--size_];
+    entries_[size_] = Entry{};
+    std::size_t hole = 0;
+    for (;;) {
+      const std::size_t first = 4 * hole + 1;
+      if (first >= size_) break;
+      const Entry* c = &entries_[first];
+      const std::size_t a = c[1].key > c[0].key ? 1 : 0;
+      const std::size_t b = c[3].key > c[2].key ? 3 : 2;
+      const std::size_t largest = c[b].key > c[a].key ? b : a;
+      if (!(c[largest].key > last.key)) break;
+      entries_[hole] = c[largest];
+      hole = first + largest;
+    }
+    if (size_ > 0) entries_[hole] = last;
+    return top;
+  }
+
+ private:
+  std::vector<Entry> entries_;
+  std::size_t size_ = 0;
+};
+
+}  // namespace detail
+
 // Reusable per-thread storage: after the first few points nothing is allocated.
 class LightcutScratch {
  public:
-  struct Entry {
-    float bound;        // luminance of the cluster's error upper bound
-    std::uint32_t node;
-    float geometry;     // cos θ_x · G · V of the cluster's representative
-  };
-  std::vector<Entry> heap;
+  detail::CutHeap heap;
+  std::vector<float> geometry;     // per geometry slot (see CutHeap::Entry)
   std::vector<std::uint32_t> cut;  // select_cut's result: the nodes of the cut
 };
 
@@ -96,18 +168,6 @@ inline float unshadowed_geometry(const glm::vec3& position, const glm::vec3& nor
   }
   return cos_at_point * cos_at_light / std::max(distance_squared, min_distance_squared);
 }
-
-// Orthonormal basis with `axis` as its third vector (Duff et al. 2017, branch free).
-struct Frame {
-  glm::vec3 tangent, bitangent, axis;
-  explicit Frame(const glm::vec3& unit_axis) : axis(unit_axis) {
-    const float sign = std::copysign(1.0f, unit_axis.z);
-    const float a = -1.0f / (sign + unit_axis.z);
-    const float b = unit_axis.x * unit_axis.y * a;
-    tangent = {1.0f + sign * unit_axis.x * unit_axis.x * a, sign * b, -sign * unit_axis.x};
-    bitangent = {b, sign + unit_axis.y * unit_axis.y * a, -unit_axis.y};
-  }
-};
 
 // Upper bound of cos(angle between frame.axis and v) over every v in the box [lower, upper]:
 // the box is re-bounded in the frame's coordinates (conservative), then the height and the
@@ -132,39 +192,39 @@ inline float max_cos_over_box(const Frame& frame, const glm::vec3& lower, const 
   return std::clamp(z_max / length, -1.0f, 1.0f);
 }
 
-// Upper bound of max(0, cos θ_light) over every emitter of the node toward `position`:
+// Upper bound of max(0, cos θ_light) over every emitter of the cluster toward `position`:
 // θ_light is at least the smallest angle between the cone axis and a direction from the box
 // to the point, minus the cone's half-angle.
-inline float max_cos_at_lights(const LightTreeNode& node, const glm::vec3& position) {
-  const float cos_half_angle = node.cone_cos_half_angle;
+inline float max_cos_at_lights(const LightcutCluster& cluster, const glm::vec3& position) {
+  const float cos_half_angle = cluster.cone_cos_half_angle;
   if (cos_half_angle <= -1.0f) return 1.0f;
-  const float cos_min_angle =
-      max_cos_over_box(Frame(node.cone_axis), position - node.upper, position - node.lower);
+  const float cos_min_angle = max_cos_over_box(cluster.cone, position - cluster.upper, position - cluster.lower);
   if (cos_min_angle >= cos_half_angle) return 1.0f;
   const float sin_min_angle = std::sqrt(std::max(0.0f, 1.0f - cos_min_angle * cos_min_angle));
   const float sin_half_angle = std::sqrt(std::max(0.0f, 1.0f - cos_half_angle * cos_half_angle));
   return std::clamp(cos_min_angle * cos_half_angle + sin_min_angle * sin_half_angle, 0.0f, 1.0f);
 }
 
-// The luminance of the error upper bound M_ub·G_ub·V_ub·I_C (V_ub = 1) of an internal node.
+// The luminance of the error upper bound M_ub·G_ub·V_ub·I_C (V_ub = 1) of a cluster.
 // `weighted_albedo` is ρ/π times the luminance weights, so dot(weighted_albedo, I_C) is the
 // luminance of ρ/π ⊙ I_C.
-inline float error_bound(const LightTreeNode& node, const glm::vec3& position,
-                         const Frame& normal_frame, const glm::vec3& weighted_albedo,
-                         float min_distance_squared) {
-  const float energy = glm::dot(weighted_albedo, node.intensity);
+inline float error_bound(const LightcutCluster& cluster, const glm::vec3& position, const Frame& normal_frame,
+                         const glm::vec3& weighted_albedo, float min_distance_squared) {
+  const float energy = glm::dot(weighted_albedo, cluster.intensity);
   if (!(energy > 0.0f)) return 0.0f;
-  const float cos_at_point =
-      max_cos_over_box(normal_frame, node.lower - position, node.upper - position);
+  const float cos_at_point = max_cos_over_box(normal_frame, cluster.lower - position, cluster.upper - position);
   if (!(cos_at_point > 0.0f)) return 0.0f;
-  const glm::vec3 gap = glm::max(glm::max(node.lower - position, position - node.upper), 0.0f);
+  const glm::vec3 gap = glm::max(glm::max(cluster.lower - position, position - cluster.upper), 0.0f);
   const float distance_squared = std::max(glm::dot(gap, gap), min_distance_squared);
-  return energy * cos_at_point * max_cos_at_lights(node, position) / distance_squared;
+  return energy * cos_at_point * max_cos_at_lights(cluster, position) / distance_squared;
 }
 
-// The heap of a cut: the worst bound on top, ties broken by node index (deterministic).
-inline bool heap_order(const LightcutScratch::Entry& a, const LightcutScratch::Entry& b) {
-  return a.bound < b.bound || (a.bound == b.bound && a.node > b.node);
+// The same bound from a node of the tree (its cone frame computed here).
+inline float error_bound(const LightTreeNode& node, const glm::vec3& position, const Frame& normal_frame,
+                         const glm::vec3& weighted_albedo, float min_distance_squared) {
+  const LightcutCluster cluster{node.lower, node.cone_cos_half_angle, node.upper, kNoNode, node.intensity,
+                                Frame(node.cone_axis)};
+  return error_bound(cluster, position, normal_frame, weighted_albedo, min_distance_squared);
 }
 
 // Whether a cut with Σ b_i² = bound_squares and largest bound `worst_bound` is good enough
@@ -176,6 +236,52 @@ inline bool cut_is_good_enough(StoppingRule rule, double bound_squares, float wo
 
 inline float clamp_distance_squared(float min_distance) {
   return std::max(min_distance * min_distance, std::numeric_limits<float>::min());
+}
+
+// The refinement loop both lightcuts share: starting from the root, refine the cluster with
+// the largest bound until `threshold()` (the current ΔY) is met under options.stopping or the
+// cut holds options.max_cut clusters. Leaves (exact, never refined) go to `leaf(node)`; each
+// refinement calls `refined(children, parent_slot, second_slot)` after both children are in
+// the heap: the first child inherits the parent's geometry slot, the second gets the next one
+// (the root has slot 0). Returns the cut size; the heap ends holding the cut's inner clusters.
+template <class Threshold, class Leaf, class Refined>
+std::uint32_t refine_cut(const LightTree& tree, const ShadingPoint& point, const LightcutOptions& options,
+                         LightcutScratch& scratch, Threshold&& threshold, Leaf&& leaf, Refined&& refined) {
+  const float min_distance_squared = clamp_distance_squared(options.min_distance);
+  const glm::vec3 weighted_albedo = point.albedo * std::numbers::inv_pi_v<float> * kLuminanceWeights;
+  const Frame normal_frame(point.normal);
+  CutHeap& heap = scratch.heap;
+  heap.reset(std::max<std::uint32_t>(options.max_cut, 1));
+  // Σ b_i² over the clusters in the heap, for the cut_error rule.
+  double bound_squares = 0.0;
+  const auto add_cluster = [&](const LightcutCluster& cluster, std::uint32_t geometry_slot) {
+    if (tree.is_leaf(cluster.node)) {
+      leaf(cluster.node);
+      return;
+    }
+    const float bound = error_bound(cluster, point.position, normal_frame, weighted_albedo, min_distance_squared);
+    bound_squares += static_cast<double>(bound) * bound;
+    heap.push({CutHeap::key(bound, cluster.node), geometry_slot});
+  };
+  std::uint32_t cut_size = 1;
+  add_cluster(tree.root_cluster(), 0);
+  while (!heap.empty() && cut_size < options.max_cut) {
+    if (cut_is_good_enough(options.stopping, bound_squares, CutHeap::bound_of(heap.top()), threshold())) break;
+    const CutHeap::Entry worst = heap.pop();
+    const float worst_bound = CutHeap::bound_of(worst);
+    bound_squares = std::max(0.0, bound_squares - static_cast<double>(worst_bound) * worst_bound);
+    const NodeChildren& children = tree.children_of(CutHeap::node_of(worst));
+    add_cluster(children.child[0], worst.geometry_slot);
+    add_cluster(children.child[1], cut_size);
+    // The next cluster to refine is known now: fetch its record while the caller works.
+    if (!heap.empty()) {
+      const char* next = reinterpret_cast<const char*>(&tree.children_of(CutHeap::node_of(heap.top())));
+      for (std::size_t line = 0; line < sizeof(NodeChildren); line += 64) __builtin_prefetch(next + line);
+    }
+    refined(children, worst.geometry_slot, cut_size);
+    ++cut_size;
+  }
+  return cut_size;
 }
 
 }  // namespace detail
@@ -195,66 +301,41 @@ LightcutResult evaluate_lightcut(const LightTree& tree, const ShadingPoint& poin
   if (tree.empty()) return result;
   const float min_distance_squared = detail::clamp_distance_squared(options.min_distance);
   const glm::vec3 albedo_over_pi = point.albedo * std::numbers::inv_pi_v<float>;
-  const glm::vec3 weighted_albedo = albedo_over_pi * kLuminanceWeights;
-  const glm::dvec3 weighted_albedo_double(weighted_albedo);
-  const detail::Frame normal_frame(point.normal);
+  const glm::dvec3 weighted_albedo_double(albedo_over_pi * kLuminanceWeights);
   const bool relative = !(absolute_threshold >= 0.0f);
 
-  const auto shadowed_geometry = [&](std::uint32_t light) {
-    float geometry = detail::unshadowed_geometry(point.position, point.normal,
-                                                 tree.emitter(light), min_distance_squared);
+  const auto shadowed_geometry = [&](const EmitterGeometry& emitter) {
+    float geometry = detail::unshadowed_geometry(point.position, point.normal, emitter, min_distance_squared);
     if (geometry > 0.0f) {
       ++result.shadow_rays;
-      if (!visible(point.position, tree.emitter(light).position)) geometry = 0.0f;
+      if (!visible(point.position, emitter.position)) geometry = 0.0f;
     }
     return geometry;
   };
-  const auto heap_order = [](const LightcutScratch::Entry& a, const LightcutScratch::Entry& b) {
-    return detail::heap_order(a, b);
-  };
-  auto& heap = scratch.heap;
-  heap.clear();
-  // Σ b_i² over the clusters in the heap, for the cut_error rule.
-  double bound_squares = 0.0;
-  const auto add_cluster = [&](std::uint32_t node_index, float geometry) {
-    if (tree.is_leaf(node_index)) return;  // a single light is exact: nothing left to refine
-    const float bound = detail::error_bound(tree.node(node_index), point.position, normal_frame,
-                                            weighted_albedo, min_distance_squared);
-    bound_squares += static_cast<double>(bound) * bound;
-    heap.push_back({bound, node_index, geometry});
-    std::push_heap(heap.begin(), heap.end(), heap_order);
-  };
-
+  // cos θ_x · G · V of each cluster's representative, by geometry slot: one per refinement.
+  auto& geometry = scratch.geometry;
+  if (geometry.size() < std::size_t{options.max_cut} + 1) geometry.resize(std::size_t{options.max_cut} + 1);
+  const LightcutCluster& root = tree.root_cluster();
+  geometry[0] = shadowed_geometry(tree.emitter(tree.node(root.node).representative));
   // Running Σ I_C · geometry over the cut, in double because refining subtracts a parent's
   // share and adds its children's.
-  const std::uint32_t root = tree.root();
-  const float root_geometry = shadowed_geometry(tree.node(root).representative);
-  glm::dvec3 total = static_cast<double>(root_geometry) * glm::dvec3(tree.node(root).intensity);
-  result.cut_size = 1;
-  add_cluster(root, root_geometry);
-
-  while (!heap.empty() && result.cut_size < options.max_cut) {
-    const float threshold =
-        relative ? options.relative_threshold *
-                       (luminance_outside_tree +
-                        static_cast<float>(std::max(0.0, glm::dot(weighted_albedo_double, total))))
-                 : absolute_threshold;
-    if (detail::cut_is_good_enough(options.stopping, bound_squares, heap.front().bound, threshold)) break;
-    std::pop_heap(heap.begin(), heap.end(), heap_order);
-    const LightcutScratch::Entry worst = heap.back();
-    heap.pop_back();
-    bound_squares = std::max(0.0, bound_squares - static_cast<double>(worst.bound) * worst.bound);
-    const LightTreeNode& node = tree.node(worst.node);
-    const LightTreeNode& second = tree.node(node.second_child);
+  glm::dvec3 total = static_cast<double>(geometry[0]) * glm::dvec3(root.intensity);
+  const auto threshold = [&] {
+    return relative ? options.relative_threshold *
+                          (luminance_outside_tree +
+                           static_cast<float>(std::max(0.0, glm::dot(weighted_albedo_double, total))))
+                    : absolute_threshold;
+  };
+  const auto refined = [&](const NodeChildren& children, std::uint32_t parent_slot, std::uint32_t second_slot) {
     // The first child shares the parent's representative, so its shadow ray is reused.
-    const float second_geometry = shadowed_geometry(second.representative);
-    total -= static_cast<double>(worst.geometry) * glm::dvec3(node.intensity);
-    total += static_cast<double>(worst.geometry) * glm::dvec3(tree.node(node.first_child).intensity);
-    total += static_cast<double>(second_geometry) * glm::dvec3(second.intensity);
-    ++result.cut_size;
-    add_cluster(node.first_child, worst.geometry);
-    add_cluster(node.second_child, second_geometry);
-  }
+    const float parent_geometry = geometry[parent_slot];
+    const float second_geometry = shadowed_geometry(children.second_emitter);
+    geometry[second_slot] = second_geometry;
+    total -= static_cast<double>(parent_geometry) * glm::dvec3(children.intensity);
+    total += static_cast<double>(parent_geometry) * glm::dvec3(children.child[0].intensity);
+    total += static_cast<double>(second_geometry) * glm::dvec3(children.child[1].intensity);
+  };
+  result.cut_size = detail::refine_cut(tree, point, options, scratch, threshold, [](std::uint32_t) {}, refined);
   result.radiance = albedo_over_pi * glm::vec3(glm::max(total, glm::dvec3(0.0)));
   return result;
 }
@@ -269,40 +350,10 @@ inline std::uint32_t select_cut(const LightTree& tree, const ShadingPoint& point
   auto& cut = scratch.cut;
   cut.clear();
   if (tree.empty()) return 0;
-  const float min_distance_squared = detail::clamp_distance_squared(options.min_distance);
-  const glm::vec3 weighted_albedo = point.albedo * std::numbers::inv_pi_v<float> * kLuminanceWeights;
-  const detail::Frame normal_frame(point.normal);
-  const auto heap_order = [](const LightcutScratch::Entry& a, const LightcutScratch::Entry& b) {
-    return detail::heap_order(a, b);
-  };
-  auto& heap = scratch.heap;
-  heap.clear();
-  double bound_squares = 0.0;
-  const auto add_cluster = [&](std::uint32_t node_index) {
-    if (tree.is_leaf(node_index)) {
-      cut.push_back(node_index);
-      return;
-    }
-    const float bound = detail::error_bound(tree.node(node_index), point.position, normal_frame,
-                                            weighted_albedo, min_distance_squared);
-    bound_squares += static_cast<double>(bound) * bound;
-    heap.push_back({bound, node_index, 0.0f});
-    std::push_heap(heap.begin(), heap.end(), heap_order);
-  };
-  std::uint32_t cut_size = 1;
-  add_cluster(tree.root());
-  while (!heap.empty() && cut_size < options.max_cut) {
-    if (detail::cut_is_good_enough(options.stopping, bound_squares, heap.front().bound, absolute_threshold)) break;
-    std::pop_heap(heap.begin(), heap.end(), heap_order);
-    const LightcutScratch::Entry worst = heap.back();
-    heap.pop_back();
-    bound_squares = std::max(0.0, bound_squares - static_cast<double>(worst.bound) * worst.bound);
-    const LightTreeNode& node = tree.node(worst.node);
-    ++cut_size;
-    add_cluster(node.first_child);
-    add_cluster(node.second_child);
-  }
-  for (const LightcutScratch::Entry& entry : heap) cut.push_back(entry.node);
+  const std::uint32_t cut_size = detail::refine_cut(
+      tree, point, options, scratch, [&] { return absolute_threshold; },
+      [&](std::uint32_t leaf) { cut.push_back(leaf); }, [](const NodeChildren&, std::uint32_t, std::uint32_t) {});
+  for (const detail::CutHeap::Entry& entry : scratch.heap.entries()) cut.push_back(detail::CutHeap::node_of(entry));
   return cut_size;
 }
 

@@ -1,6 +1,7 @@
 #include "nodes/light/lightcut.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <random>
 
@@ -74,6 +75,87 @@ TEST(LightcutBounds, EveryClusterBoundDominatesItsLightsAndItsEstimate) {
         EXPECT_GE(bound * (1.0 + 1e-4) + 1e-12, exact[i]) << "node " << i;
         EXPECT_GE(bound * (1.0 + 1e-4) + 1e-12, estimate) << "node " << i;
       }
+    }
+  }
+}
+
+// The walk reads each cluster's bound from its parent's record, with the cone frame computed
+// at build time; the cuts stay those of the node-by-node bound only if both give the same bits.
+TEST(LightcutBounds, WalkRecordsGiveTheNodesBoundsBitForBit) {
+  std::vector<Vpl> lights = synthetic::wall_vpls(600, 1.0f, 33, 0.1f);
+  std::mt19937_64 random(12);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  for (std::size_t i = 0; i < lights.size(); i += 4)
+    lights[i].normal = glm::normalize(glm::vec3(normal(random), normal(random), normal(random)));
+  LightTree tree = LightTree::build(lights, {.seed = 5});
+  std::vector<glm::vec3> dimmer(lights.size());
+  for (std::size_t i = 0; i < lights.size(); ++i) dimmer[i] = lights[i].intensity * (i % 3 == 0 ? 0.1f : 1.0f);
+  for (int update = 0; update < 2; ++update) {
+    if (update == 1) {
+      ASSERT_GT(tree.update_intensities(dimmer), 0u) << "the records must follow swaps";
+    }
+    for (const ShadingPoint& point : synthetic::wall_points(30, 1.0f, 34)) {
+      const detail::Frame frame(point.normal);
+      const glm::vec3 weighted_albedo = point.albedo * std::numbers::inv_pi_v<float> * kLuminanceWeights;
+      const auto bound_of_node = [&](std::uint32_t index) {
+        return detail::error_bound(tree.node(index), point.position, frame, weighted_albedo, 1e-4f);
+      };
+      const auto bound_of_cluster = [&](const LightcutCluster& cluster) {
+        return detail::error_bound(cluster, point.position, frame, weighted_albedo, 1e-4f);
+      };
+      EXPECT_EQ(tree.root_cluster().node, tree.root());
+      EXPECT_EQ(std::bit_cast<std::uint32_t>(bound_of_cluster(tree.root_cluster())),
+                std::bit_cast<std::uint32_t>(bound_of_node(tree.root())));
+      for (std::uint32_t i = tree.light_count(); i < tree.node_count(); ++i) {
+        const LightTreeNode& node = tree.node(i);
+        const NodeChildren& children = tree.children_of(i);
+        ASSERT_EQ(children.child[0].node, node.first_child);
+        ASSERT_EQ(children.child[1].node, node.second_child);
+        EXPECT_EQ(children.intensity, node.intensity);
+        const EmitterGeometry& second = tree.emitter(tree.node(node.second_child).representative);
+        EXPECT_EQ(children.second_emitter.position, second.position);
+        EXPECT_EQ(children.second_emitter.normal, second.normal);
+        EXPECT_EQ(children.second_emitter.kind, second.kind);
+        for (int c = 0; c < 2; ++c) {
+          EXPECT_EQ(children.child[c].intensity, tree.node(children.child[c].node).intensity);
+          EXPECT_EQ(std::bit_cast<std::uint32_t>(bound_of_cluster(children.child[c])),
+                    std::bit_cast<std::uint32_t>(bound_of_node(children.child[c].node)))
+              << "node " << children.child[c].node;
+        }
+      }
+    }
+  }
+}
+
+// The cut's priority queue pops in the order "largest bound first, ties to the smaller node",
+// whatever the sequence of pushes and pops (ties, zeros of both signs, a heap that empties).
+TEST(LightcutHeap, PopsInBoundThenNodeOrder) {
+  std::mt19937_64 random(21);
+  std::uniform_int_distribution<int> coarse(0, 6);
+  std::uniform_real_distribution<float> fine(0.0f, 1e3f);
+  detail::CutHeap heap;
+  for (int round = 0; round < 50; ++round) {
+    heap.reset(400);
+    std::vector<std::pair<float, std::uint32_t>> reference;  // what should be in the heap
+    std::uint32_t next_node = 0;
+    for (int step = 0; step < 600; ++step) {
+      if (reference.size() < 400 && (reference.empty() || random() % 3 != 0)) {
+        const int kind = coarse(random);
+        const float bound = kind == 0 ? -0.0f : kind == 1 ? 0.0f : kind == 2 ? 1.5f : fine(random);
+        const std::uint32_t node = (next_node++ * 7919u) % 100000u;
+        heap.push({detail::CutHeap::key(bound, node), node});
+        reference.push_back({bound, node});
+        continue;
+      }
+      const auto best = std::min_element(reference.begin(), reference.end(), [](const auto& a, const auto& b) {
+        return a.first > b.first || (a.first == b.first && a.second < b.second);
+      });
+      ASSERT_EQ(detail::CutHeap::bound_of(heap.top()), best->first);
+      const detail::CutHeap::Entry popped = heap.pop();
+      ASSERT_EQ(detail::CutHeap::node_of(popped), best->second);
+      EXPECT_EQ(popped.geometry_slot, best->second);
+      reference.erase(best);
+      ASSERT_EQ(heap.size(), reference.size());
     }
   }
 }
