@@ -149,21 +149,34 @@ LightTree LightTree::from_topology(std::span<const Vpl> lights, const Topology& 
 }
 
 void LightTree::derive_walk_layout() {
-  const auto cluster_of = [&](std::uint32_t index) {
+  const auto set_lane = [&](NodeChildren& record, int lane, std::uint32_t index) {
     const LightTreeNode& node = nodes_[index];
-    return LightcutCluster{node.lower, node.cone_cos_half_angle, node.upper, index, node.intensity,
-                           detail::Frame(node.cone_axis)};
+    const detail::Frame cone(node.cone_axis);
+    for (int axis = 0; axis < 3; ++axis) {
+      record.lower[axis][lane] = node.lower[axis];
+      record.upper[axis][lane] = node.upper[axis];
+      record.intensity[axis][lane] = node.intensity[axis];
+      record.cone_tangent[axis][lane] = cone.tangent[axis];
+      record.cone_bitangent[axis][lane] = cone.bitangent[axis];
+      record.cone_axis[axis][lane] = cone.axis[axis];
+    }
+    record.cone_cos_half_angle[lane] = node.cone_cos_half_angle;
+    record.node[lane] = index;
   };
-  children_.resize(nodes_.size() - light_count_);
+  children_.assign(nodes_.empty() ? 0 : nodes_.size() - light_count_ + 1, NodeChildren{});
+  if (nodes_.empty()) return;
   for (std::size_t index = light_count_; index < nodes_.size(); ++index) {
     const LightTreeNode& node = nodes_[index];
     NodeChildren& record = children_[index - light_count_];
-    record.child[0] = cluster_of(node.first_child);
-    record.child[1] = cluster_of(node.second_child);
+    set_lane(record, 0, node.first_child);
+    set_lane(record, 1, node.second_child);
     record.second_emitter = emitters_[nodes_[node.second_child].representative];
-    record.intensity = node.intensity;
+    record.node_intensity = node.intensity;
   }
-  root_cluster_ = nodes_.empty() ? LightcutCluster{} : cluster_of(root());
+  NodeChildren& root = children_.back();
+  set_lane(root, 0, this->root());
+  root.node[1] = kNoNode;
+  root.node_intensity = nodes_.back().intensity;
 }
 
 std::uint32_t LightTree::update_intensities(std::span<const glm::vec3> leaf_intensities,

@@ -58,26 +58,21 @@ struct Frame {
 
 }  // namespace detail
 
-// What a lightcut needs to bound a cluster, with the frame of its normal cone precomputed
-// (the bound of the lights' cosine works in that frame; computing it per bound cost a
-// division and a dozen operations at every refinement).
-struct LightcutCluster {
-  glm::vec3 lower{0.0f};
-  float cone_cos_half_angle = 1.0f;
-  glm::vec3 upper{0.0f};
-  std::uint32_t node = kNoNode;
-  glm::vec3 intensity{0.0f};
-  detail::Frame cone;
-};
-
-// Everything refining an internal node reads, in four adjacent cache lines: the node's own
-// intensity, both children's bound data and the second child's representative (the first
-// child's is the node's). The heap walk of a lightcut jumps to a node it popped; with the
-// LightTreeNode layout that was three dependent, scattered loads (node, children, emitter).
+// Everything refining an internal node reads, in four adjacent cache lines: both children's
+// bound data (box, intensity, normal cone with its frame precomputed) as pairs, lane c for
+// child c, so that one vector evaluates both bounds; the second child's representative (the
+// first child's is the node's); and the node's own intensity. The heap walk of a lightcut
+// jumps to a node it popped; with the LightTreeNode layout that was three dependent,
+// scattered loads (node, children, emitter) and a frame rebuilt at every bound.
 struct alignas(64) NodeChildren {
-  LightcutCluster child[2];
+  float lower[3][2], upper[3][2], intensity[3][2];
+  float cone_tangent[3][2], cone_bitangent[3][2], cone_axis[3][2];
+  float cone_cos_half_angle[2];
+  std::uint32_t node[2];
   EmitterGeometry second_emitter;
-  glm::vec3 intensity{0.0f};
+  glm::vec3 node_intensity{0.0f};
+
+  glm::vec3 child_intensity(int lane) const { return {intensity[0][lane], intensity[1][lane], intensity[2][lane]}; }
 };
 static_assert(sizeof(NodeChildren) == 256);
 
@@ -122,11 +117,12 @@ class LightTree {
   const EmitterGeometry& emitter(std::uint32_t light) const { return emitters_[light]; }
   std::span<const EmitterGeometry> emitters() const { return emitters_; }
   // The walk layout (see NodeChildren): the refinement record of an internal node, and the
-  // root as a cluster. Kept in step with the nodes by the builders and update_intensities.
+  // root's record, the root in lane 0 and nothing (no intensity, kNoNode) in lane 1. Kept in
+  // step with the nodes by the builders and update_intensities.
   const NodeChildren& children_of(std::uint32_t internal_node) const {
     return children_[internal_node - light_count_];
   }
-  const LightcutCluster& root_cluster() const { return root_cluster_; }
+  const NodeChildren& root_record() const { return children_.back(); }
 
   // Whether `lights` have exactly the positions, normals and kinds this tree was built over
   // (after the same normalisation), i.e. whether its topology still applies to them.
@@ -154,8 +150,7 @@ class LightTree {
 
   std::uint32_t light_count_ = 0;
   std::vector<LightTreeNode> nodes_;
-  std::vector<NodeChildren> children_;
-  LightcutCluster root_cluster_;
+  std::vector<NodeChildren> children_;  // internal nodes in node order, then the root's record
   std::vector<float> luminances_;
   std::vector<EmitterGeometry> emitters_;
 };

@@ -79,7 +79,7 @@ TEST(LightcutBounds, EveryClusterBoundDominatesItsLightsAndItsEstimate) {
   }
 }
 
-// The walk reads each cluster's bound from its parent's record, with the cone frame computed
+// The walk bounds both children of a record at once (vector lanes), with cone frames computed
 // at build time; the cuts stay those of the node-by-node bound only if both give the same bits.
 TEST(LightcutBounds, WalkRecordsGiveTheNodesBoundsBitForBit) {
   std::vector<Vpl> lights = synthetic::wall_vpls(600, 1.0f, 33, 0.1f);
@@ -100,27 +100,27 @@ TEST(LightcutBounds, WalkRecordsGiveTheNodesBoundsBitForBit) {
       const auto bound_of_node = [&](std::uint32_t index) {
         return detail::error_bound(tree.node(index), point.position, frame, weighted_albedo, 1e-4f);
       };
-      const auto bound_of_cluster = [&](const LightcutCluster& cluster) {
-        return detail::error_bound(cluster, point.position, frame, weighted_albedo, 1e-4f);
-      };
-      EXPECT_EQ(tree.root_cluster().node, tree.root());
-      EXPECT_EQ(std::bit_cast<std::uint32_t>(bound_of_cluster(tree.root_cluster())),
-                std::bit_cast<std::uint32_t>(bound_of_node(tree.root())));
+      const detail::BoundPoint at{point.position, frame, weighted_albedo, 1e-4f};
+      const auto same_bits = [](float a, float b) { return std::bit_cast<std::uint32_t>(a) == std::bit_cast<std::uint32_t>(b); };
+      float bounds[2];
+      detail::children_error_bounds(tree.root_record(), at, bounds);
+      EXPECT_EQ(tree.root_record().node[0], tree.root());
+      EXPECT_TRUE(same_bits(bounds[0], bound_of_node(tree.root()))) << bounds[0] << " " << bound_of_node(tree.root());
       for (std::uint32_t i = tree.light_count(); i < tree.node_count(); ++i) {
         const LightTreeNode& node = tree.node(i);
         const NodeChildren& children = tree.children_of(i);
-        ASSERT_EQ(children.child[0].node, node.first_child);
-        ASSERT_EQ(children.child[1].node, node.second_child);
-        EXPECT_EQ(children.intensity, node.intensity);
+        ASSERT_EQ(children.node[0], node.first_child);
+        ASSERT_EQ(children.node[1], node.second_child);
+        EXPECT_EQ(children.node_intensity, node.intensity);
         const EmitterGeometry& second = tree.emitter(tree.node(node.second_child).representative);
         EXPECT_EQ(children.second_emitter.position, second.position);
         EXPECT_EQ(children.second_emitter.normal, second.normal);
         EXPECT_EQ(children.second_emitter.kind, second.kind);
+        detail::children_error_bounds(children, at, bounds);
         for (int c = 0; c < 2; ++c) {
-          EXPECT_EQ(children.child[c].intensity, tree.node(children.child[c].node).intensity);
-          EXPECT_EQ(std::bit_cast<std::uint32_t>(bound_of_cluster(children.child[c])),
-                    std::bit_cast<std::uint32_t>(bound_of_node(children.child[c].node)))
-              << "node " << children.child[c].node;
+          EXPECT_EQ(children.child_intensity(c), tree.node(children.node[c]).intensity);
+          EXPECT_TRUE(same_bits(bounds[c], bound_of_node(children.node[c])))
+              << "node " << children.node[c] << ": " << bounds[c] << " against " << bound_of_node(children.node[c]);
         }
       }
     }
