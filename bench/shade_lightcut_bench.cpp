@@ -18,6 +18,8 @@
 #include <string>
 #include <thread>
 
+#include <sys/resource.h>
+
 #include <oneapi/tbb/enumerable_thread_specific.h>
 #include <oneapi/tbb/parallel_for.h>
 
@@ -54,6 +56,15 @@ std::filesystem::path source_dir() {
 
 double ms_since(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+// CPU time of the whole process (all threads), in ms: on a machine shared with other work it
+// moves much less than wall time, so before/after comparisons across runs use it.
+double cpu_ms() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  const auto ms = [](const timeval& t) { return t.tv_sec * 1e3 + t.tv_usec / 1e3; };
+  return ms(usage.ru_utime) + ms(usage.ru_stime);
 }
 
 // Random shadow rays between G-buffer points and anchors, all on the same scene: what the
@@ -116,7 +127,7 @@ RawThroughput raw_occlusion(const accel::AccelState& accel, const camera::GBuffe
 }
 
 struct ShaderRun {
-  double ms = 0, mean_cut = 0, shadow_rays = 0;
+  double ms = 0, cpu_ms = 0, mean_cut = 0, shadow_rays = 0;
   double records_new = -1;
 };
 
@@ -134,10 +145,12 @@ ShaderRun run_shader(const graph::NodeDescriptor& descriptor, const std::map<std
     // As the pipelines wire it: the 2 % rule counts the pixel's direct light.
     if (descriptor.find_input("direct")) harness.set_input<image::RadianceImage>("direct", direct);
     const auto start = Clock::now();
+    const double cpu_start = cpu_ms();
     harness.run(0);
     const double ms = ms_since(start);
     if (r == 0 || ms < best.ms) {
       best.ms = ms;
+      best.cpu_ms = cpu_ms() - cpu_start;
       best.mean_cut = harness.counter("mean_cut_size");
       best.shadow_rays = harness.counter("shadow_rays");
       if (descriptor.type_name == "cached_indirect" && parameters.count("strategy") == 0)
@@ -173,6 +186,7 @@ void packets_against_single_rays(const shade::fixture::Frame& frame, const light
   oneapi::tbb::enumerable_thread_specific<light::LightcutScratch> scratches;
   oneapi::tbb::enumerable_thread_specific<shade::LightcutWorkspace> workspaces;
   auto start = Clock::now();
+  double cpu_start = cpu_ms();
   oneapi::tbb::parallel_for(std::size_t{0}, pixels.size(), [&](std::size_t k) {
     const std::size_t i = pixels[k];
     const shade::SurfaceVisibility visible(*frame.accel, gbuffer.geometric_normal[i], offset);
@@ -182,8 +196,9 @@ void packets_against_single_rays(const shade::fixture::Frame& frame, const light
     sequential_rays += cut.shadow_rays;
     cut_sum += cut.cut_size;
   });
-  const double sequential_ms = ms_since(start);
+  const double sequential_ms = ms_since(start), sequential_cpu_ms = cpu_ms() - cpu_start;
   start = Clock::now();
+  cpu_start = cpu_ms();
   oneapi::tbb::parallel_for(std::size_t{0}, pixels.size(), [&](std::size_t k) {
     const std::size_t i = pixels[k];
     const light::LightcutResult cut =
@@ -192,17 +207,17 @@ void packets_against_single_rays(const shade::fixture::Frame& frame, const light
     packets[i] = cut.radiance;
     packet_rays += cut.shadow_rays;
   });
-  const double packet_ms = ms_since(start);
+  const double packet_ms = ms_since(start), packet_cpu_ms = cpu_ms() - cpu_start;
   double largest_difference = 0;
   for (std::size_t i : pixels)
     largest_difference = std::max<double>(largest_difference, std::abs(image::luminance(packets[i]) -
                                                                        image::luminance(sequential[i])) /
                                                                   std::max(1e-12f, image::luminance(sequential[i])));
-  std::printf("  threshold map (absolute dY), mean cut %.1f: sequential lightcut %.0f ms (%.0f rays), cut first + "
-              "16-wide packets %.0f ms (%.0f rays): x%.2f; largest relative difference %.1e\n",
+  std::printf("  threshold map (absolute dY), mean cut %.1f: sequential lightcut %.0f ms (cpu %.0f ms, %.0f rays), cut "
+              "first + 16-wide packets %.0f ms (cpu %.0f ms, %.0f rays): x%.2f; largest relative difference %.1e\n",
               static_cast<double>(cut_sum.load()) / std::max<std::size_t>(1, pixels.size()), sequential_ms,
-              static_cast<double>(sequential_rays.load()), packet_ms, static_cast<double>(packet_rays.load()),
-              sequential_ms / packet_ms, largest_difference);
+              sequential_cpu_ms, static_cast<double>(sequential_rays.load()), packet_ms, packet_cpu_ms,
+              static_cast<double>(packet_rays.load()), sequential_ms / packet_ms, largest_difference);
 }
 
 void bench_scene(const std::string& name, const std::filesystem::path& scene_file, int anchors, int photons,
@@ -249,14 +264,14 @@ void bench_scene(const std::string& name, const std::filesystem::path& scene_fil
       {"lightcut_constant (2 %)", &shade::lightcut_constant_descriptor(), {}},
       {"lightcut_constant, Walter's rule", &shade::lightcut_constant_descriptor(), {{"stopping", "worst_cluster"}}},
   };
-  std::printf("  %-34s %10s %10s %12s %12s %10s\n", "shader (2 % rule, no map)", "ms", "mean cut", "shadow rays",
-              "M rays/s", "records");
+  std::printf("  %-34s %10s %10s %10s %12s %12s %10s\n", "shader (2 % rule, no map)", "ms", "cpu ms", "mean cut",
+              "shadow rays", "M rays/s", "records");
   double reference_ms = 0;
   for (const Variant& v : variants) {
     const ShaderRun run = run_shader(*v.descriptor, v.parameters, frame, tree, direct, repeats);
     if (v.descriptor == &shade::lightcut_constant_descriptor() && v.parameters.empty()) reference_ms = run.ms;
-    std::printf("  %-34s %10.0f %10.1f %12.0f %12.2f %10.0f\n", v.label, run.ms, run.mean_cut, run.shadow_rays,
-                run.shadow_rays / (run.ms / 1000.0) / 1e6, run.records_new);
+    std::printf("  %-34s %10.0f %10.0f %10.1f %12.0f %12.2f %10.0f\n", v.label, run.ms, run.cpu_ms, run.mean_cut,
+                run.shadow_rays, run.shadow_rays / (run.ms / 1000.0) / 1e6, run.records_new);
   }
   std::printf("  (the lightcut_constant time %.0f ms is the 2 %% reference; shadow-ray throughput includes each "
               "shader's cut bookkeeping)\n",
