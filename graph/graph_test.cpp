@@ -160,10 +160,32 @@ const NodeDescriptor text_descriptor{.type_name = "test_text_source",
                                                      .choices = {"a", "b"}, .doc = "a choice"}},
                                      .create = &create_node<Text>};
 
+// Emits the frame on `value`, and on `twice` only when something consumes it; records what
+// it was told at construction.
+std::map<std::string, bool> pair_twice_connected;
+
+class Pair : public Node {
+ public:
+  explicit Pair(const NodeSetup& setup) : twice_(setup.output_connected("twice")) {
+    pair_twice_connected[setup.instance] = twice_;
+  }
+  void process(Context& context) override {
+    context.output("value", std::make_shared<const TestNumber>(TestNumber{double(context.frame())}));
+    if (twice_) context.output("twice", std::make_shared<const TestNumber>(TestNumber{2.0 * context.frame()}));
+  }
+  bool twice_;
+};
+
+const NodeDescriptor pair_descriptor{.type_name = "test_pair",
+                                     .doc = "frame and twice the frame",
+                                     .outputs = {port<TestNumber>("value", "the frame"),
+                                                 port<TestNumber>("twice", "twice the frame")},
+                                     .create = &create_node<Pair>};
+
 Registry test_registry() {
   Registry registry;
   for (const NodeDescriptor* d : {&source_descriptor, &add_descriptor, &accumulate_descriptor, &sink_descriptor,
-                                  &fail_descriptor, &text_descriptor})
+                                  &fail_descriptor, &text_descriptor, &pair_descriptor})
     registry.add(*d);
   return registry;
 }
@@ -290,6 +312,44 @@ edges:
   EXPECT_FALSE(pipeline.nodes[pipeline.find_node("x")].pruned);
   ASSERT_EQ(pipeline.notes.size(), 1u);
   EXPECT_NE(pipeline.notes[0].find("lonely"), std::string::npos);
+}
+
+TEST(Graph, AnOutputFeedingOnlyPrunedNodesIsUnconnected) {
+  Diagnostics diagnostics;
+  Pipeline pipeline = load_text(R"(
+frames: 3
+nodes:
+  p: {type: test_pair}
+  lonely: {type: test_add}
+  out: {type: test_sink}
+edges:
+  - p.value -> out
+  - p.twice -> lonely.a
+)",
+                                diagnostics);
+  ASSERT_TRUE(diagnostics.empty()) << diagnostics.format();
+  ASSERT_TRUE(pipeline.nodes[pipeline.find_node("lonely")].pruned);
+  const NodeSetup& setup = pipeline.nodes[pipeline.find_node("p")].setup;
+  EXPECT_TRUE(setup.output_connected("value"));
+  EXPECT_FALSE(setup.output_connected("twice"));
+  EXPECT_FALSE(pair_twice_connected.at("p"));
+  // Leaving the unconsumed output empty is no failure.
+  const RunResult result = run_pipeline(pipeline, {});
+  EXPECT_FALSE(result.failure);
+
+  Pipeline consumed = load_text(R"(
+frames: 3
+nodes:
+  p: {type: test_pair}
+  out: {type: test_sink}
+  twice: {type: test_sink}
+edges:
+  - p.value -> out
+  - p.twice -> twice
+)",
+                                diagnostics);
+  ASSERT_TRUE(diagnostics.empty()) << diagnostics.format();
+  EXPECT_TRUE(pair_twice_connected.at("p"));
 }
 
 TEST(Graph, FramesInFlightAreBounded) {

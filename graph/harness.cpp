@@ -1,5 +1,7 @@
 #include "graph/harness.h"
 
+#include <algorithm>
+
 #include <fmt/format.h>
 
 #include "graph/pipeline.h"
@@ -7,7 +9,8 @@
 namespace r2m::graph {
 
 NodeHarness::NodeHarness(const NodeDescriptor& descriptor, const std::map<std::string, std::string>& parameters,
-                         PipelineInfo pipeline, OutputFiles* files)
+                         PipelineInfo pipeline, OutputFiles* files,
+                         const std::vector<std::string>& unconnected_outputs)
     : pipeline_(std::move(pipeline)) {
   // The same parameter code path as a pipeline file: one node, no edges.
   std::string yaml = fmt::format("pipeline: harness\nnodes:\n  node:\n    type: {}\n", descriptor.type_name);
@@ -24,7 +27,9 @@ NodeHarness::NodeHarness(const NodeDescriptor& descriptor, const std::map<std::s
   setup_.pipeline = &pipeline_;
   setup_.files = files;
   for (const PortSpec& port : descriptor.inputs) setup_.connected_inputs.emplace_back(port.name);
-  for (const PortSpec& port : descriptor.outputs) setup_.connected_outputs.emplace_back(port.name);
+  for (const PortSpec& port : descriptor.outputs)
+    if (std::find(unconnected_outputs.begin(), unconnected_outputs.end(), port.name) == unconnected_outputs.end())
+      setup_.connected_outputs.emplace_back(port.name);
   if (descriptor.check) {
     std::vector<ParameterProblem> problems;
     descriptor.check(setup_, problems);

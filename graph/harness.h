@@ -4,6 +4,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "graph/node.h"
 
@@ -12,8 +13,10 @@ namespace r2m::graph {
 class NodeHarness {
  public:
   // `parameters` are YAML texts by name ("qscale" -> "16"); the others get their defaults.
+  // Every port counts as connected but the outputs named in `unconnected_outputs`.
   NodeHarness(const NodeDescriptor& descriptor, const std::map<std::string, std::string>& parameters = {},
-              PipelineInfo pipeline = {}, OutputFiles* files = nullptr);
+              PipelineInfo pipeline = {}, OutputFiles* files = nullptr,
+              const std::vector<std::string>& unconnected_outputs = {});
 
   template <class T>
   void set_input(const std::string& port, std::shared_ptr<const T> value, std::uint64_t version = 0) {

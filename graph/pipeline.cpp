@@ -23,6 +23,19 @@ SourceLocation location_of(const std::string& file, const YAML::Node& node) {
 
 std::string describe_node(const NodeInstance& node) { return fmt::format("'{}' ({})", node.name, node.type); }
 
+// Connected ports known to each setup (nodes adapt to what is wired).
+void record_connected_ports(Pipeline& pipeline) {
+  for (NodeInstance& node : pipeline.nodes) {
+    node.setup.connected_inputs.clear();
+    node.setup.connected_outputs.clear();
+  }
+  for (const Edge& e : pipeline.edges) {
+    if (e.to.port_index < 0 || e.from.port_index < 0) continue;
+    pipeline.nodes[e.to.node].setup.connected_inputs.push_back(e.to.port);
+    pipeline.nodes[e.from.node].setup.connected_outputs.push_back(e.from.port);
+  }
+}
+
 std::string port_list(const std::vector<PortSpec>& ports) {
   if (ports.empty()) return "none";
   std::string text;
@@ -664,16 +677,7 @@ void PipelineLoader::validate(Pipeline& pipeline, Diagnostics& diagnostics) cons
     for (int v = 0; v < n; ++v)
       if (index[v] < 0) strongconnect(v);
   }
-  // Connected ports known to each setup (nodes adapt to what is wired).
-  for (NodeInstance& node : pipeline.nodes) {
-    node.setup.connected_inputs.clear();
-    node.setup.connected_outputs.clear();
-  }
-  for (const Edge& e : pipeline.edges) {
-    if (e.to.port_index < 0 || e.from.port_index < 0) continue;
-    pipeline.nodes[e.to.node].setup.connected_inputs.push_back(e.to.port);
-    pipeline.nodes[e.from.node].setup.connected_outputs.push_back(e.from.port);
-  }
+  record_connected_ports(pipeline);
   // Node types' own cross-parameter checks.
   for (NodeInstance& node : pipeline.nodes) {
     if (node.descriptor == nullptr || node.descriptor->check == nullptr) continue;
@@ -723,10 +727,14 @@ void PipelineLoader::instantiate(Pipeline& pipeline, OutputFiles* files, Diagnos
   for (int i = 0; i < n; ++i) {
     NodeInstance& node = pipeline.nodes[i];
     node.pruned = !keep[i];
-    if (node.pruned) {
-      pipeline.notes.push_back(fmt::format("node {} reaches no sink and is pruned", describe_node(node)));
-      continue;
-    }
+    if (node.pruned) pipeline.notes.push_back(fmt::format("node {} reaches no sink and is pruned", describe_node(node)));
+  }
+  // Edges to pruned nodes go with them, before any node starts: an output whose only
+  // consumers were pruned is unconnected, so its producer can skip computing it.
+  std::erase_if(pipeline.edges, [&](const Edge& e) { return pipeline.nodes[e.from.node].pruned || pipeline.nodes[e.to.node].pruned; });
+  record_connected_ports(pipeline);
+  for (NodeInstance& node : pipeline.nodes) {
+    if (node.pruned) continue;
     node.setup.files = files;
     try {
       node.node = node.descriptor->create(node.setup);
@@ -734,8 +742,6 @@ void PipelineLoader::instantiate(Pipeline& pipeline, OutputFiles* files, Diagnos
       diagnostics.error(node.where, fmt::format("node {} cannot start: {}", describe_node(node), e.what()));
     }
   }
-  // Edges from pruned nodes go with them.
-  std::erase_if(pipeline.edges, [&](const Edge& e) { return pipeline.nodes[e.from.node].pruned || pipeline.nodes[e.to.node].pruned; });
 }
 
 Pipeline PipelineLoader::load(const std::filesystem::path& path, const std::vector<ParameterOverride>& overrides,

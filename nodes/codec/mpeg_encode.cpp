@@ -117,6 +117,9 @@ EncoderSettings settings_from(const graph::NodeSetup& setup) {
     settings.rate_control = RateControlMode::constant_bitrate;
     if (settings.bit_rate <= 0) settings.bit_rate = peak;
   }
+  // Transforming every luma block costs a fifth of the encoder's time: only for a consumer
+  // (a pruned consumer does not count) or for the adaptive quantisation that reads it.
+  settings.publish_luma_dct = setup.output_connected("luma_dct") || p.boolean("adaptive_quantisation");
   if (p.boolean("adaptive_quantisation")) {
     perceptual::ThresholdParameters masking;
     masking.display_gamma = static_cast<float>(p.real("adaptive.gamma"));

@@ -77,6 +77,35 @@ TEST(MpegEncodeNode, CodesEveryFrameOncePublishesDctAtOnceAndFlushesOnTheLastFra
   for (int i = 0; i <= kLast - kFirst; ++i) EXPECT_EQ(displayed[i], kFirst + i);
 }
 
+TEST(MpegEncodeNode, TransformsTheLumaOnlyWhenItsDctIsConsumed) {
+  const graph::PipelineInfo pipeline = small_pipeline(0, 7);
+  const std::map<std::string, std::string> parameters = {{"qscale", "10"}, {"gop", "{n: 6, m: 3}"}};
+  graph::NodeHarness consumed(mpeg_encode_descriptor(), parameters, pipeline);
+  graph::NodeHarness unconsumed(mpeg_encode_descriptor(), parameters, pipeline, nullptr, {"luma_dct"});
+  graph::NodeHarness adaptive(mpeg_encode_descriptor(), {{"qscale", "10"}, {"adaptive_quantisation", "true"}}, pipeline,
+                              nullptr, {"luma_dct"});
+  testing::SyntheticSequence sequence;
+  sequence.width = 96;
+  sequence.height = 72;
+  for (int frame = 0; frame <= 7; ++frame) {
+    auto display = std::make_shared<image::DisplayFrame>();
+    display->frame = frame;
+    display->yuv = *sequence.render(frame);
+    for (graph::NodeHarness* harness : {&consumed, &unconsumed, &adaptive}) {
+      harness->set_input<image::DisplayFrame>("frame", display);
+      harness->set_input<camera::MotionSource>("motion", sequence.motion(frame));
+      harness->run(frame);
+    }
+    EXPECT_TRUE(consumed.output<LumaDct>("luma_dct"));
+    EXPECT_FALSE(unconsumed.output<LumaDct>("luma_dct"));
+    EXPECT_TRUE(adaptive.output<LumaDct>("luma_dct"));  // its quantiser reads the DCT
+    const auto with = consumed.output<CodedPictures>("stream");
+    const auto without = unconsumed.output<CodedPictures>("stream");
+    ASSERT_EQ(with->pictures.size(), without->pictures.size());
+    for (std::size_t i = 0; i < with->pictures.size(); ++i) EXPECT_EQ(with->pictures[i].bytes, without->pictures[i].bytes);
+  }
+}
+
 TEST(MpegEncodeNode, RejectsBadSettingsAtValidation) {
   EXPECT_NE(first_problem({{"qscale", "7"}}, small_pipeline(0, 9)).find("linear quantiser_scale"), std::string::npos);
   EXPECT_NE(first_problem({{"gop", "{n: 2, m: 3}"}}, small_pipeline(0, 9)).find("exceeds the GOP size"), std::string::npos);
