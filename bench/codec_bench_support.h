@@ -12,6 +12,7 @@ extern "C" {
 #include <time.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -91,7 +92,15 @@ struct RatePoint {
   double kbps = 0;
   double psnr = 0;
   double fps = 0;
+  // Per picture type (I, P, B): bits and summed luma PSNR over the pictures of that type.
+  std::array<double, 3> type_bits{};
+  std::array<double, 3> type_psnr{};
+  std::array<int, 3> type_count{};
 };
+
+// The GOP both encoders code (N=12, M=3 from the first frame): 0 I, 1 P, 2 B.
+inline int picture_type_index(char type) { return type == 'I' ? 0 : type == 'P' ? 1 : 2; }
+inline int gop_type_index(int display) { return display % 12 == 0 ? 0 : display % 3 == 0 ? 1 : 2; }
 
 using Frames = std::vector<std::shared_ptr<image::YuvFrame>>;
 using MotionOf = std::function<std::shared_ptr<camera::MotionSource>(int frame)>;
@@ -113,12 +122,17 @@ inline RatePoint run_ours(const Frames& frames, const MotionOf& motion_of, int q
   std::size_t bytes = 0;
   double psnr = 0;
   int pictures = 0;
+  RatePoint per_type;
   const auto start = Clock::now();
   auto take = [&](const PushResult& result) {
     for (const auto& picture : result.pictures) {
       bytes += picture.bytes.size();
       psnr += picture.psnr_y;
       ++pictures;
+      const int type = picture_type_index(picture.picture_type);
+      per_type.type_bits[type] += picture.bytes.size() * 8.0;
+      per_type.type_psnr[type] += picture.psnr_y;
+      ++per_type.type_count[type];
     }
   };
   for (std::size_t i = 0; i < frames.size(); ++i) {
@@ -127,7 +141,7 @@ inline RatePoint run_ours(const Frames& frames, const MotionOf& motion_of, int q
   }
   take(encoder.flush());
   const double seconds = seconds_since(start) - motion_seconds;
-  RatePoint point;
+  RatePoint point = per_type;
   point.qscale = qscale;
   point.kbps = bytes * 8.0 / frames.size() * 30.0 / 1000.0;
   point.psnr = psnr / pictures;
@@ -167,9 +181,11 @@ inline RatePoint run_ffmpeg(const Frames& frames, int qscale, bool zero_motion) 
   AVPacket* packet = av_packet_alloc();
   std::vector<std::uint8_t> stream;
   double seconds = 0;
+  RatePoint point;
   auto drain = [&] {
     while (avcodec_receive_packet(context, packet) == 0) {
       stream.insert(stream.end(), packet->data, packet->data + packet->size);
+      point.type_bits[gop_type_index(static_cast<int>(packet->pts))] += packet->size * 8.0;
       av_packet_unref(packet);
     }
   };
@@ -203,7 +219,12 @@ inline RatePoint run_ffmpeg(const Frames& frames, int qscale, bool zero_motion) 
   int count = 0;
   auto receive = [&] {
     while (avcodec_receive_frame(decoder, decoded) == 0) {
-      if (count < static_cast<int>(frames.size())) psnr += luma_psnr(*frames[count], decoded->data[0], decoded->linesize[0]);
+      if (count < static_cast<int>(frames.size())) {
+        const double picture_psnr = luma_psnr(*frames[count], decoded->data[0], decoded->linesize[0]);
+        psnr += picture_psnr;
+        point.type_psnr[gop_type_index(count)] += picture_psnr;
+        ++point.type_count[gop_type_index(count)];
+      }
       ++count;
     }
   };
@@ -227,7 +248,6 @@ inline RatePoint run_ffmpeg(const Frames& frames, int qscale, bool zero_motion) 
   avcodec_send_packet(decoder, nullptr);
   receive();
 
-  RatePoint point;
   point.qscale = qscale;
   point.kbps = stream.size() * 8.0 / frames.size() * 30.0 / 1000.0;
   point.psnr = count > 0 ? psnr / std::min<int>(count, static_cast<int>(frames.size())) : 0;
@@ -270,6 +290,16 @@ inline double bd_rate(std::vector<RatePoint> anchor, std::vector<RatePoint> test
 inline void print_curve(const char* name, const std::vector<RatePoint>& curve) {
   for (const auto& p : curve)
     std::printf("%-28s qscale %2d: %8.1f kbit/s  PSNR-Y %6.2f dB  %7.1f fps\n", name, p.qscale, p.kbps, p.psnr, p.fps);
+}
+
+// Where the bits go: per picture type, kbit per picture and mean luma PSNR.
+inline void print_picture_types(const char* name, const RatePoint& p) {
+  std::printf("%-28s qscale %2d:", name, p.qscale);
+  for (int type = 0; type < 3; ++type)
+    if (p.type_count[type] > 0)
+      std::printf("  %c %7.1f kbit %6.2f dB", "IPB"[type], p.type_bits[type] / p.type_count[type] / 1000.0,
+                  p.type_psnr[type] / p.type_count[type]);
+  std::printf("\n");
 }
 
 inline double mean_fps(const std::vector<RatePoint>& curve) {

@@ -6,7 +6,9 @@
 //
 //   codec_rendered_bench [frames=300] [size=512] [cache=/tmp/r2m-codec-bench] [scenes=cornell-box,sponza] [ours]
 //
-// "ours" runs only r2m_codec at qscale 8 and 32, best of three (for profiling).
+// "ours" runs only r2m_codec at qscale 8 and 32, best of three (for profiling); "types" prints
+// both encoders' bits and PSNR per picture type at qscale 4, 16 and 46; "rate" only the
+// curves, speed ratio and BD-rate of r2m_codec without luma DCT output against FFmpeg's EPZS.
 //
 // The sequences are rendered once through the project's own nodes and executor (scene_source,
 // accel_update, eye_rays, direct_light, tonemap; all threads) and cached under `cache`: the
@@ -242,6 +244,8 @@ int main(int argc, char** argv) {
   const fs::path cache = argc > 3 ? fs::path(argv[3]) : fs::path("/tmp/r2m-codec-bench");
   const std::string wanted = argc > 4 ? argv[4] : "cornell-box,sponza";
   const bool only_ours = argc > 5 && std::string(argv[5]) == "ours";
+  const bool only_types = argc > 5 && std::string(argv[5]) == "types";
+  const bool only_rate = argc > 5 && std::string(argv[5]) == "rate";
   const char* assets = std::getenv("R2M_ASSETS");
   if ((assets == nullptr || *assets == '\0') && fs::exists(source_dir().parent_path() / "shared" / "scenes"))
     setenv("R2M_ASSETS", (source_dir().parent_path() / "shared" / "scenes").c_str(), 1);
@@ -277,6 +281,27 @@ int main(int argc, char** argv) {
     const Frames head(frames.begin(), frames.begin() + std::min(frame_count, 13));
     run_ours(head, motion_of, 8, 5, true);
     run_ffmpeg(head, 8, false);
+    if (only_types) {
+      std::printf("== %s ==\n", scene.name.c_str());
+      for (int q : {4, 16, 46}) {
+        print_picture_types("r2m_codec, no luma DCT out", run_ours(frames, motion_of, q, 5, true, false));
+        print_picture_types("ffmpeg mpeg2video (epzs)", run_ffmpeg(frames, q, false));
+      }
+      continue;
+    }
+    if (only_rate) {
+      std::vector<RatePoint> ours_bare, ffmpeg_epzs;
+      for (int q : qscales) {
+        ours_bare.push_back(run_ours(frames, motion_of, q, 5, true, false));
+        ffmpeg_epzs.push_back(run_ffmpeg(frames, q, false));
+      }
+      std::printf("== %s ==\n", scene.name.c_str());
+      print_curve("r2m_codec, no luma DCT out", ours_bare);
+      print_curve("ffmpeg mpeg2video (epzs)", ffmpeg_epzs);
+      std::printf("%s fps ratio r2m (no luma DCT out)/epzs %.2f, BD-rate vs epzs %+.1f %%\n\n", scene.name.c_str(),
+                  mean_fps(ours_bare) / mean_fps(ffmpeg_epzs), bd_rate(ffmpeg_epzs, ours_bare));
+      continue;
+    }
     if (only_ours) {
       std::printf("== %s ==\n", scene.name.c_str());
       for (int q : {8, 32}) {

@@ -1069,6 +1069,22 @@ struct ScanIndices {
 const ScanIndices kScanIndices;
 #endif
 
+// Bit `scan` set where the level at zigzag position `scan` is nonzero.
+inline std::uint64_t nonzero_in_scan_order(const std::int16_t* levels) {
+#if defined(__AVX512BW__)
+  const __m512i low = _mm512_loadu_si512(levels), high = _mm512_loadu_si512(levels + 32);
+  const __m512i first_half = _mm512_permutex2var_epi16(low, kScanIndices.first_half, high);
+  const __m512i second_half = _mm512_permutex2var_epi16(low, kScanIndices.second_half, high);
+  return static_cast<std::uint64_t>(_mm512_test_epi16_mask(first_half, first_half)) |
+         (static_cast<std::uint64_t>(_mm512_test_epi16_mask(second_half, second_half)) << 32);
+#else
+  std::uint64_t coded = 0;
+  for (int scan = 0; scan < 64; ++scan)
+    if (levels[kZigzagScan[scan]] != 0) coded |= std::uint64_t{1} << scan;
+  return coded;
+#endif
+}
+
 // The picture coder for one picture; it owns the slice-level state of the syntax.
 class PictureCoder {
  public:
@@ -1242,6 +1258,9 @@ class PictureCoder {
   }
 
   static constexpr int kRefinementThreshold = 2 * 256;  // SAD: two code values per sample
+  // Bits a coded macroblock spends besides its coefficients when it could have been skipped
+  // instead: address increment, macroblock_type, coded_block_pattern (typical lengths).
+  static constexpr int kCodedHeaderBits = 8;
 
   // Rate term of the mode decisions: SAD units per bit, growing with the quantiser step.
   int lambda_for(int mb_x, int mb_y) const { return std::max(1, macroblock_qscale_[index(mb_x, mb_y)] / 2); }
@@ -1422,6 +1441,108 @@ class PictureCoder {
     put(out, end_of_block_code(table));
   }
 
+  // --- rate-distortion quantisation ---------------------------------------------------------
+  // J = D + lambda R with D the squared error in the orthonormal DCT domain (the pixel-domain
+  // SSD, by Parseval, up to the IDCT's rounding) and R the VLC bits.
+
+  // Lagrange multiplier in squared code values per bit at `quantiser_scale`: a fixed fraction
+  // of the flat non-intra step squared (kLambdaPerStepSquared).
+  static float rd_lambda(int quantiser_scale) {
+    return kLambdaPerStepSquared * static_cast<float>(quantiser_scale) * static_cast<float>(quantiser_scale);
+  }
+  static constexpr float kLambdaPerStepSquared = 0.3f;
+
+  int coefficient_bits(CoefficientTable table, int run, int magnitude, bool first_coded) const {
+    if (first_coded && run == 0 && magnitude == 1) return 2;
+    const VlcCode code = coefficient_codes_.find(table, run, magnitude);
+    if (code.length != 0) return code.length + 1;
+    if (!c_.mpeg1) return 24;
+    return magnitude <= 127 ? 20 : 28;
+  }
+
+  // The decoder's reconstructed magnitude of a level (without mismatch control, which moves
+  // coefficient 63 by one at most).
+  int reconstructed_magnitude(int magnitude, int weight, int quantiser_scale, bool intra) const {
+    if (magnitude == 0) return 0;
+    int value = intra ? (magnitude * weight * quantiser_scale) >> 4 : ((2 * magnitude + 1) * weight * quantiser_scale) >> 5;
+    if (c_.mpeg1 && value != 0) value = (value - 1) | 1;
+    return value;
+  }
+
+  struct BlockCost {
+    float distortion_saved = 0;  // D(all zero) - D(levels), over the coded positions
+    int bits = 0;                // coefficient codes and end_of_block
+  };
+
+  // Lowers levels (from the highest frequency down) wherever that lowers J: a magnitude one
+  // step smaller, or a +-1 dropped and its run merged into the next coefficient's. Returns the
+  // block's remaining cost; levels from scan position `first` on (1 for intra AC).
+  BlockCost trim_levels(const float* coefficients, std::int16_t* levels, int first, bool intra, CoefficientTable table,
+                        const QuantiserMatrix& matrix, int quantiser_scale, float lambda) const {
+    int positions[64];
+    int count = 0;
+    for (std::uint64_t coded = nonzero_in_scan_order(levels) & ~((std::uint64_t{1} << first) - 1); coded != 0;
+         coded &= coded - 1)
+      positions[count++] = __builtin_ctzll(coded);
+    const bool non_intra = !intra;
+    BlockCost cost;
+    cost.bits = count > 0 || non_intra ? static_cast<int>(end_of_block_code(table).length) : 0;
+    // The nearest coded coefficient above the one at hand, once decided.
+    int next_position = -1, next_magnitude = 0, next_bits = 0;
+    for (int k = count - 1; k >= 0; --k) {
+      const int position = positions[k];
+      const int natural = kZigzagScan[position];
+      const int magnitude = std::abs(levels[natural]);
+      const int previous_end = k == 0 ? first : positions[k - 1] + 1;
+      const int run = position - previous_end;
+      const bool first_coded = non_intra && k == 0;
+      const int bits = coefficient_bits(table, run, magnitude, first_coded);
+      const float c = std::abs(coefficients[natural]);
+      const float d = c - static_cast<float>(reconstructed_magnitude(magnitude, matrix[natural], quantiser_scale, intra));
+      const float current = d * d;
+      int kept_magnitude = magnitude;
+      int kept_bits = bits;
+      float kept_error = current;
+      if (magnitude > 1) {
+        // One step smaller never lowers the error (the quantiser rounds to the nearest level
+        // or below it), so only a shorter code can pay for it.
+        const int smaller_bits = coefficient_bits(table, run, magnitude - 1, first_coded);
+        if (smaller_bits < bits) {
+          const float e =
+              c - static_cast<float>(reconstructed_magnitude(magnitude - 1, matrix[natural], quantiser_scale, intra));
+          if (e * e - current + lambda * static_cast<float>(smaller_bits - bits) < 0) {
+            kept_magnitude = magnitude - 1;
+            kept_bits = smaller_bits;
+            kept_error = e * e;
+            levels[natural] = static_cast<std::int16_t>(levels[natural] > 0 ? kept_magnitude : -kept_magnitude);
+          }
+        }
+      } else {
+        // Dropping a +-1: its code goes, and the next coded coefficient's run absorbs it.
+        int bits_change = -bits;
+        int merged_bits = 0;
+        if (next_position >= 0) {
+          merged_bits = coefficient_bits(table, next_position - previous_end, next_magnitude, first_coded);
+          bits_change += merged_bits - next_bits;
+        }
+        if (lambda * static_cast<float>(bits_change) + c * c - current < 0) {
+          levels[natural] = 0;
+          if (next_position >= 0) {
+            cost.bits += merged_bits - next_bits;
+            next_bits = merged_bits;
+          }
+          continue;
+        }
+      }
+      cost.bits += kept_bits;
+      cost.distortion_saved += c * c - kept_error;
+      next_position = position;
+      next_magnitude = kept_magnitude;
+      next_bits = kept_bits;
+    }
+    return cost;
+  }
+
   void put_intra_dc(BitWriter& out, int difference, bool luma) {
     const int magnitude = std::abs(difference);
     int size = 0;
@@ -1455,6 +1576,8 @@ class PictureCoder {
     alignas(32) float coefficients[64];
     alignas(32) std::int16_t levels[6][64];
     alignas(32) std::int16_t reconstructed[64];
+    const CoefficientTable intra_table =
+        c_.settings->intra_vlc_format && !c_.mpeg1 ? CoefficientTable::one : CoefficientTable::zero;
 
     for (int mb_x = 0; mb_x < c_.macroblocks_x; ++mb_x) {
       MacroblockChoice choice = choices_[index(mb_x, mb_y)];
@@ -1472,6 +1595,9 @@ class PictureCoder {
 
       // Residual coding.
       int pattern = 0;
+      const float lambda = rd_lambda(quantiser_scale);
+      float residual_saved = 0;
+      int residual_bits = 0;
       if (intra) {
         pattern = 63;
         for (int block = 0; block < 6; ++block) {
@@ -1488,7 +1614,10 @@ class PictureCoder {
             forward_dct(plane.at(mb_x * 8, mb_y * 8), plane.width, coefficients);
           }
           quantise_intra(coefficients, *c_.intra_matrix, (*c_.intra_steps)[quantiser_scale], setup, levels[block]);
-          if (minimal_) std::fill(levels[block] + 1, levels[block] + 64, 0);
+          if (minimal_)
+            std::fill(levels[block] + 1, levels[block] + 64, 0);
+          else
+            trim_levels(coefficients, levels[block], 1, true, intra_table, *c_.intra_matrix, quantiser_scale, lambda);
         }
       } else {
         predict_macroblock(choice, mb_x, mb_y, prediction);
@@ -1505,21 +1634,32 @@ class PictureCoder {
             const QuantiserSteps& steps = (*c_.non_intra_steps)[quantiser_scale];
             if (activity * 0.25f < steps.smallest_step * (1.0f - setup.non_intra_rounding)) continue;
             forward_dct(residual, coefficients);
-            if (quantise_non_intra(coefficients, *c_.non_intra_matrix, steps, setup, levels[block]))
-              pattern |= 1 << (5 - block);
+            if (!quantise_non_intra(coefficients, *c_.non_intra_matrix, steps, setup, levels[block])) continue;
+            const BlockCost cost = trim_levels(coefficients, levels[block], 0, false, CoefficientTable::zero,
+                                               *c_.non_intra_matrix, quantiser_scale, lambda);
+            // A block not worth its bits is left to the prediction.
+            if (cost.distortion_saved < lambda * static_cast<float>(cost.bits)) continue;
+            pattern |= 1 << (5 - block);
+            residual_saved += cost.distortion_saved;
+            residual_bits += cost.bits;
           }
         }
       }
 
       // Skipped macroblocks (§7.6.6): P: zero vector; B: the previous macroblock's prediction.
-      bool skip = false;
-      if (!intra && !edge && pattern == 0) {
-        if (type_ == 'P') skip = choice.forward == MotionVector{};
+      bool may_skip = false;
+      if (!intra && !edge) {
+        if (type_ == 'P') may_skip = choice.forward == MotionVector{};
         if (type_ == 'B' && have_previous && previous.mode != MacroblockMode::intra) {
-          skip = previous.mode == choice.mode && (!uses_forward(choice.mode) || previous.forward == choice.forward) &&
-                 (!uses_backward(choice.mode) || previous.backward == choice.backward);
+          may_skip = previous.mode == choice.mode && (!uses_forward(choice.mode) || previous.forward == choice.forward) &&
+                     (!uses_backward(choice.mode) || previous.backward == choice.backward);
         }
       }
+      // A residual that could be dropped to skip the macroblock must also pay for the
+      // macroblock's header (address increment, type, coded_block_pattern).
+      if (may_skip && pattern != 0 && residual_saved < lambda * static_cast<float>(residual_bits + kCodedHeaderBits))
+        pattern = 0;
+      const bool skip = may_skip && pattern == 0;
 
       reconstruct(choice, mb_x, mb_y, prediction, levels, pattern, setup, reconstructed);
       count(choice, skip, slice.counts);
@@ -1560,8 +1700,7 @@ class PictureCoder {
       if (flags.pattern) put(out, coded_block_pattern_code(pattern));
 
       if (intra) {
-        const CoefficientTable table =
-            c_.settings->intra_vlc_format && !c_.mpeg1 ? CoefficientTable::one : CoefficientTable::zero;
+        const CoefficientTable table = intra_table;
         for (int block = 0; block < 6; ++block) {
           const int component = block < 4 ? 0 : block - 3;
           put_intra_dc(out, levels[block][0] - dc_predictor[component], block < 4);
