@@ -17,7 +17,7 @@
 // | gop.m               | integer | 3       | 1..17          | anchor distance; M - 1 B-pictures between anchors     |
 // | gop.closed          | boolean | false   |                | closed GOPs (leading B-pictures predict backward only)|
 // | motion.candidates   | integer | 5       | 1..7           | candidate vectors tried per macroblock and reference  |
-// | motion.refine       | boolean | true    |                | try the eight ±½-pel neighbours of the best candidate |
+// | motion.refine       | boolean | true    |                | try ±½-pel neighbours of the best candidate (4 + 1)   |
 // | adaptive_quantisation | boolean | false |                | masking model picks each macroblock's quantiser_scale |
 // | adaptive.strength   | real    | 1       | 0..4           | exponent on the macroblock's masking factor           |
 // | adaptive.min        | real    | 0.5     | 0.05..1        | smallest multiplier of the picture's qscale           |
@@ -231,7 +231,7 @@ const graph::NodeDescriptor& mpeg_encode_descriptor() {
                      {.name = "motion.candidates", .kind = graph::ParamKind::integer, .default_value = "5", .min = 1,
                       .max = 7, .doc = "candidate vectors (dominant, median, mean, zero, neighbours) tried per reference"},
                      {.name = "motion.refine", .kind = graph::ParamKind::boolean, .default_value = "true",
-                      .doc = "also try the eight half-pel neighbours of the best candidate"},
+                      .doc = "also try the best candidate's half-pel neighbours: the four along the axes, then one diagonal"},
                      {.name = "adaptive_quantisation", .kind = graph::ParamKind::boolean, .default_value = "false",
                       .doc = "let the masking model choose each macroblock's quantiser_scale (uniform perceptual error)"},
                      {.name = "adaptive.strength", .kind = graph::ParamKind::real, .default_value = "1", .min = 0,

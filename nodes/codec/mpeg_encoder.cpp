@@ -807,10 +807,11 @@ FieldSummary summarise_field(const camera::MotionField& field, int mb_x, int mb_
 #else
   const bool whole_rows = false;
 #endif
-  // Every other row: the renderer's vectors are smooth at that scale, and the candidates
-  // (hence the bits) came out the same to 0.01 % on the rendered Cornell box, Sponza and
-  // Sibenik sequences (codec_rendered_bench) for half the reading and counting.
-  constexpr int kRowStep = 2;
+  // Every fourth row: the renderer's vectors are smooth at that scale. Every other row gave
+  // the same candidates (bits to 0.01 %) as every row on the rendered Cornell box, Sponza and
+  // Sibenik sequences (codec_rendered_bench), every fourth and every eighth row the same
+  // BD-rate to 0.1 %, for a quarter of the reading and counting.
+  constexpr int kRowStep = 4;
   for (int y = mb_y * 16; y < y_end; y += kRowStep) {
     const std::size_t row = static_cast<std::size_t>(y) * field.width + x_begin;
     const float* dx = field.dx.data() + row;
@@ -1069,6 +1070,25 @@ struct ScanIndices {
 const ScanIndices kScanIndices;
 #endif
 
+// Sum of squares of a contiguous 8x8 residual.
+inline int residual_energy(const std::int16_t* residual) {
+#if defined(__AVX2__)
+  __m256i sum = _mm256_setzero_si256();
+  for (int i = 0; i < 64; i += 16) {
+    const __m256i r = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(residual + i));
+    sum = _mm256_add_epi32(sum, _mm256_madd_epi16(r, r));
+  }
+  __m128i folded = _mm_add_epi32(_mm256_castsi256_si128(sum), _mm256_extracti128_si256(sum, 1));
+  folded = _mm_add_epi32(folded, _mm_shuffle_epi32(folded, 0b01001110));
+  folded = _mm_add_epi32(folded, _mm_shuffle_epi32(folded, 0b10110001));
+  return _mm_cvtsi128_si32(folded);
+#else
+  int sum = 0;
+  for (int i = 0; i < 64; ++i) sum += residual[i] * residual[i];
+  return sum;
+#endif
+}
+
 // Bit `scan` set where the level at zigzag position `scan` is nonzero.
 inline std::uint64_t nonzero_in_scan_order(const std::int16_t* levels) {
 #if defined(__AVX512BW__)
@@ -1241,18 +1261,36 @@ class PictureCoder {
     }
     // Renderer vectors are exact: a near-perfect match gains nothing from its neighbours.
     if (c_.settings->half_pel_refinement && best_cost > kRefinementThreshold) {
+      // The four axis neighbours, then the diagonal between the better of each pair when both
+      // axes improved: five probes instead of eight, nearly the same vectors.
       const MotionVector centre = best;
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          if (dx == 0 && dy == 0) continue;
-          const MotionVector probe = clamp_vector({centre.x + dx, centre.y + dy}, mb_x, mb_y);
+      const int centre_cost = best_cost;
+      int step[2] = {0, 0};
+      for (int axis = 0; axis < 2; ++axis) {
+        int axis_best = centre_cost;
+        for (int direction : {-1, 1}) {
+          const MotionVector probe =
+              clamp_vector({centre.x + (axis == 0 ? direction : 0), centre.y + (axis == 1 ? direction : 0)}, mb_x, mb_y);
           if (probe == centre) continue;
           const int cost = cost_of(probe);
+          if (cost < axis_best) {
+            axis_best = cost;
+            step[axis] = direction;
+          }
           if (cost < best_cost) {
             best_cost = cost;
             best = probe;
           }
         }
+      }
+      if (step[0] != 0 && step[1] != 0) {
+        const MotionVector probe = clamp_vector({centre.x + step[0], centre.y + step[1]}, mb_x, mb_y);
+        const int cost = cost_of(probe);
+        if (cost < best_cost) {
+          best_cost = cost;
+          best = probe;
+        }
+      }
     }
     return best;
   }
@@ -1445,12 +1483,14 @@ class PictureCoder {
   // J = D + lambda R with D the squared error in the orthonormal DCT domain (the pixel-domain
   // SSD, by Parseval, up to the IDCT's rounding) and R the VLC bits.
 
-  // Lagrange multiplier in squared code values per bit at `quantiser_scale`: a fixed fraction
-  // of the flat non-intra step squared (kLambdaPerStepSquared).
-  static float rd_lambda(int quantiser_scale) {
-    return kLambdaPerStepSquared * static_cast<float>(quantiser_scale) * static_cast<float>(quantiser_scale);
+  // Lagrange multiplier in squared code values per bit: a fraction of the flat non-intra step
+  // (quantiser_scale) squared, smallest for I-pictures, whose errors every other picture of
+  // the GOP inherits through prediction, largest for B-pictures, which nothing predicts from.
+  // The fractions were tuned on codec_rendered_bench's three rendered sequences (BD-rate).
+  static float rd_lambda(char picture_type, int quantiser_scale) {
+    const float fraction = picture_type == 'I' ? 0.15f : picture_type == 'P' ? 0.21f : 0.6f;
+    return fraction * static_cast<float>(quantiser_scale) * static_cast<float>(quantiser_scale);
   }
-  static constexpr float kLambdaPerStepSquared = 0.3f;
 
   int coefficient_bits(CoefficientTable table, int run, int magnitude, bool first_coded) const {
     if (first_coded && run == 0 && magnitude == 1) return 2;
@@ -1595,7 +1635,7 @@ class PictureCoder {
 
       // Residual coding.
       int pattern = 0;
-      const float lambda = rd_lambda(quantiser_scale);
+      const float lambda = rd_lambda(type_, quantiser_scale);
       float residual_saved = 0;
       int residual_bits = 0;
       if (intra) {
@@ -1633,6 +1673,9 @@ class PictureCoder {
             // every level is zero, so the transform can be skipped exactly.
             const QuantiserSteps& steps = (*c_.non_intra_steps)[quantiser_scale];
             if (activity * 0.25f < steps.smallest_step * (1.0f - setup.non_intra_rounding)) continue;
+            // A coded block costs at least 4 bits (one coefficient, end_of_block) and can save
+            // no more than its energy (Parseval): below 4 lambda it would be dropped anyway.
+            if (static_cast<float>(residual_energy(residual)) < 4.0f * lambda) continue;
             forward_dct(residual, coefficients);
             if (!quantise_non_intra(coefficients, *c_.non_intra_matrix, steps, setup, levels[block])) continue;
             const BlockCost cost = trim_levels(coefficients, levels[block], 0, false, CoefficientTable::zero,
