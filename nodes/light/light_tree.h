@@ -3,8 +3,9 @@
 // tree of VPL clusters in one flat node array.
 //
 // Layout: node i < light_count() is the leaf of VPL i; internal nodes follow, every parent
-// after its children, the root last. So a bottom-up pass is a plain loop over the array, and
-// a node is one 64-byte cache line holding all a lightcut needs to bound or refine it.
+// after its children, the root last. So a bottom-up pass is a plain loop over the array; a
+// node is one 64-byte cache line. Lightcuts walk a second, derived array (NodeChildren): per
+// internal node, what refining it reads, both children side by side.
 //
 // Invariant: an internal node's representative is its *first* child's representative. A
 // representative swap (§3.3) therefore just exchanges the two child slots, and a

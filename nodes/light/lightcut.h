@@ -229,7 +229,7 @@ Real clamped(Real v, Real low, Real high) {
 // upper]: the box is re-bounded in the frame's coordinates (conservative), then the height
 // and the radial distance are chosen independently at their most favourable values.
 template <class Real>
-Real max_cos_over_box(const Vec3Of<Real>& tangent, const Vec3Of<Real>& bitangent, const Vec3Of<Real>& axis,
+[[gnu::always_inline]] inline Real max_cos_over_box(const Vec3Of<Real>& tangent, const Vec3Of<Real>& bitangent, const Vec3Of<Real>& axis,
                       const Vec3Of<Real>& lower, const Vec3Of<Real>& upper) {
   const Real half_weight = splat(0.5f, Real{}), zero = splat(0.0f, Real{}), one = splat(1.0f, Real{});
   const Vec3Of<Real> center{half_weight * (lower.x + upper.x), half_weight * (lower.y + upper.y),
@@ -275,7 +275,7 @@ inline ClusterBounds<float> node_bounds(const LightTreeNode& node) {
 // θ_light is at least the smallest angle between the cone axis and a direction from the box
 // to the point, minus the cone's half-angle.
 template <class Real>
-Real max_cos_at_lights(const ClusterBounds<Real>& cluster, const Vec3Of<Real>& position) {
+[[gnu::always_inline]] inline Real max_cos_at_lights(const ClusterBounds<Real>& cluster, const Vec3Of<Real>& position) {
   const Real zero = splat(0.0f, Real{}), one = splat(1.0f, Real{});
   const Real cos_half_angle = cluster.cone_cos_half_angle;
   const Vec3Of<Real> from_upper{position.x - cluster.upper.x, position.y - cluster.upper.y,
@@ -302,7 +302,7 @@ struct BoundPoint {
 // The luminance of the error upper bound M_ub·G_ub·V_ub·I_C (V_ub = 1) of a cluster:
 // dot(weighted_albedo, I_C) is the luminance of ρ/π ⊙ I_C.
 template <class Real>
-Real error_bound(const ClusterBounds<Real>& cluster, const BoundPoint& at) {
+[[gnu::always_inline]] inline Real error_bound(const ClusterBounds<Real>& cluster, const BoundPoint& at) {
   const auto splat3 = [](const glm::vec3& v) {
     return Vec3Of<Real>{splat(v.x, Real{}), splat(v.y, Real{}), splat(v.z, Real{})};
   };
