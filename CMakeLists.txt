@@ -53,15 +53,17 @@ target_link_libraries(r2m_deps INTERFACE TBB::tbb glm::glm yaml-cpp fmt::fmt spd
 enable_testing()
 include(GoogleTest)
 
-# r2m_test(NAME SOURCES... LIBS ...): a GoogleTest binary registered with CTest, test by test.
+# r2m_test(NAME SOURCES... LIBS ... [LABEL integration]): a GoogleTest binary registered with
+# CTest, test by test. LABEL integration marks binaries that run whole pipelines through the r2m
+# program (minutes each under the sanitizers); CI's sanitizer pass leaves them out (-LE integration).
 function(r2m_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "LABEL" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
   # Tests find the repository (pipelines, scenes, tests/ data) through this, or R2M_SOURCE_DIR.
   target_compile_definitions(${name} PRIVATE R2M_SOURCE_DIR_FALLBACK="${CMAKE_SOURCE_DIR}")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
-    PROPERTIES ENVIRONMENT "R2M_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+    PROPERTIES ENVIRONMENT "R2M_SOURCE_DIR=${CMAKE_SOURCE_DIR}" LABELS "${ARG_LABEL}")
 endfunction()
 
 add_subdirectory(graph)

@@ -1,6 +1,6 @@
 # `r2m compare` and `r2m bench` end to end (they run the built program), and the README's
 # node catalogue against `r2m nodes --markdown`.
-r2m_test(compare_test SOURCES compare_test.cpp LIBS r2m_deps)
+r2m_test(compare_test SOURCES compare_test.cpp LIBS r2m_deps LABEL integration)
 target_compile_definitions(compare_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
 add_dependencies(compare_test r2m)
 
@@ -14,4 +14,10 @@ add_test(NAME bench_paper_quick
          WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
 # 81-86 s on a quiet machine with Walter's stopping rule, 170 s on a machine loaded 4-14 with the
 # cut_error rule (larger cuts); the margin is for shared machines, not for the study growing.
-set_tests_properties(bench_paper_quick PROPERTIES TIMEOUT 900)
+# Instrumented, it ran past 900 s (address,undefined at load 13); ./r2m gives sanitizer runs 3600.
+if(R2M_SANITIZE)
+  set(bench_paper_quick_timeout 3600)
+else()
+  set(bench_paper_quick_timeout 900)
+endif()
+set_tests_properties(bench_paper_quick PROPERTIES TIMEOUT ${bench_paper_quick_timeout} LABELS integration)

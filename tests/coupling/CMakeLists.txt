@@ -7,7 +7,7 @@ endif()
 
 if(TARGET r2m_sink)
   foreach(name threshold_trend coupled_pipeline)
-    r2m_test(coupling_${name}_test SOURCES ${name}_test.cpp LIBS r2m_sink r2m_app r2m_deps)
+    r2m_test(coupling_${name}_test SOURCES ${name}_test.cpp LIBS r2m_sink r2m_app r2m_deps LABEL integration)
     target_compile_definitions(coupling_${name}_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
     add_dependencies(coupling_${name}_test r2m)
   endforeach()
