@@ -16,10 +16,12 @@
 // The model, per frame with N processes and P pixels:
 //   T(N, P) = T_rest(P) + T_band(P) / N + exchanges(N, P)
 //   T_x(P) = sum over the nodes of a + b P (fitted per node from R and 2R);
-//   exchanges = per band node, a ring allgather of the image (12 bytes a pixel) and one of
-//   the costs: (N - 1) (2 alpha + 12 P / (N beta)).
+//   exchanges = a ring allgather of every band node's image and one of the costs, per band
+//   node: (N - 1) 2 alpha + (N - 1) / N V P / beta, V the bytes per pixel the 2 processes
+//   sent (12 for a radiance image, 88 for the G-buffer; the G-buffer's ten arrays are ten
+//   allgathers, whose latency this leaves out: microseconds against seconds).
 // T_band is the nodes that render by band (band_rows in their counters), T_rest everything
-// the processes repeat (photons, tree, eye rays, tonemap, thresholds, encoder). There are no
+// the processes repeat (photons, tree, tonemap, thresholds, encoder). There are no
 // halo rows, slice transfers or broadcasts: every other input is computed on every process.
 // The model's figure for 2 processes at R is printed beside the measured one.
 //
@@ -174,8 +176,8 @@ int main(int argc, char** argv) {
   const Run two_equal = run(mpirun, pipeline, r1, frames, sets, out / "two-equal", "--balance equal");
   const Run two_cost = run(mpirun, pipeline, r1, frames, sets, out / "two-cost", "--balance cost");
 
-  // The transport: in-place allgather of one band node's image at R.
-  const std::size_t image_bytes = static_cast<std::size_t>(p1) * 12;
+  // The transport: in-place allgather of as many bytes as the 2 processes exchanged a frame.
+  const std::size_t image_bytes = static_cast<std::size_t>(std::max(1024.0, two_cost.bytes_sent_per_frame));
   const std::string probe_command =
       fmt::format("{}{} --probe {} 2>/dev/null", mpirun, fs::read_symlink("/proc/self/exe").string(), image_bytes);
   double alpha = 0, large = 0;
@@ -204,8 +206,9 @@ int main(int argc, char** argv) {
     if (!band) repeated_at_hd.emplace_back(a + b * 1280.0 * 720.0, name);
   }
   std::sort(repeated_at_hd.rbegin(), repeated_at_hd.rend());
+  const double bytes_per_pixel = two_cost.bytes_sent_per_frame / p1;
   const auto exchange_ms = [&](int n, double pixels) {
-    return 1000 * band_nodes * (n - 1) * (2 * alpha + 12 * pixels / (n * beta));
+    return 1000 * (band_nodes * (n - 1) * 2 * alpha + (n - 1.0) / n * bytes_per_pixel * pixels / beta);
   };
   // At R the measured per-node costs themselves; elsewhere the fit.
   const auto model_at_r = [&](int n) { return rest_at_r + band_at_r / n + exchange_ms(n, p1); };
@@ -223,7 +226,7 @@ int main(int argc, char** argv) {
   row("2 processes, equal bands", two_equal, 2);
   row("2 processes, bands by cost", two_cost, 2);
   fmt::print("  bytes/frame: band rows sent, summed over the processes (no halos, slices or broadcasts:\n"
-             "  photons, tree, eye rays and the encoder run on every process)\n");
+             "  photons, the light tree, tonemap and the encoder run on every process)\n");
   fmt::print("  per frame, 1 process: band nodes {:.1f} ms ({} nodes), the rest {:.1f} ms\n", band_at_r, band_nodes,
              rest_at_r);
   fmt::print("  allgather of {} bytes in halves: {:.1f} us; latency alpha {:.1f} us, bandwidth beta {:.2f} GB/s\n\n",
@@ -242,7 +245,7 @@ int main(int argc, char** argv) {
   fmt::print("  {:>9} {:>12} {:>11} {:>18}\n", "machines", "frame ms", "efficiency", "bytes sent/frame");
   for (int n : {1, 2, 4, 8, 16, 32, 64})
     fmt::print("  {:>9} {:>12.0f} {:>10.0f}% {:>18.0f}\n", n, model_ms(n, hd), 100 * model_ms(1, hd) / (n * model_ms(n, hd)),
-               band_nodes * 12 * hd * (n - 1));
+               bytes_per_pixel * hd * (n - 1));
   fmt::print("  limit: the repeated work, {:.0f} ms a frame at 1280x720, which no number of machines divides:\n ",
              rest_a + rest_b * hd);
   for (std::size_t i = 0; i < std::min<std::size_t>(4, repeated_at_hd.size()); ++i)

@@ -21,9 +21,9 @@ struct TestRows {
   std::vector<std::int64_t> rows;
 };
 
-inline RowSpan test_rows_of(const TestRows& image) {
-  return {reinterpret_cast<std::byte*>(const_cast<std::int64_t*>(image.rows.data())), sizeof(std::int64_t),
-          static_cast<int>(image.rows.size())};
+inline std::vector<RowSpan> test_rows_of(const TestRows& image) {
+  return {{reinterpret_cast<std::byte*>(const_cast<std::int64_t*>(image.rows.data())), sizeof(std::int64_t),
+           static_cast<int>(image.rows.size())}};
 }
 
 }  // namespace r2m::graph

@@ -1,5 +1,6 @@
 #include "graph/executor.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <limits>
@@ -68,10 +69,9 @@ class Executor {
       for (std::size_t k = 0; k < kept_.size(); ++k) {
         NodeInstance& instance = pipeline_.nodes[kept_[k]];
         if (!instance.node || !instance.node->renders_by_band()) continue;
-        for (const PortSpec& port : instance.descriptor->outputs)
-          if (port.type->rows == nullptr)
-            throw std::logic_error(fmt::format("node '{}' renders by band, but its output '{}' ({}) has no rows",
-                                               instance.name, port.name, port.type->name));
+        if (std::none_of(instance.descriptor->outputs.begin(), instance.descriptor->outputs.end(),
+                         [](const PortSpec& port) { return port.type->rows != nullptr; }))
+          throw std::logic_error(fmt::format("node '{}' renders by band, but none of its outputs has rows", instance.name));
         auto state = std::make_unique<BandState>();
         state->channel = cluster->open_channel(instance.name);
         band_states_[k] = std::move(state);
@@ -380,7 +380,8 @@ class Executor {
     }
     BandExchange exchange;
     for (const Value& value : *outputs.values)
-      if (!value.empty()) exchange.buffers.push_back(value.type->rows(value.data.get()));
+      if (!value.empty() && value.type->rows)
+        for (const RowSpan& span : value.type->rows(value.data.get())) exchange.buffers.push_back(span);
     exchange.bands = outputs.bands;
     exchange.seconds = outputs.band_seconds;
     gateway.reserve_wait();

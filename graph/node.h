@@ -135,7 +135,9 @@ class Node {
   virtual void close() {}
   // True when this node computes only the rows of Context::band() of its outputs, each pixel
   // from its own inputs alone, so that the framework may split the frame between processes
-  // and exchange the rows (graph/band.h). Its output payload types must declare their rows.
+  // and exchange the rows (graph/band.h). The outputs whose payload types declare their rows
+  // are exchanged; any other output must only be a view of those (eye rays' motion reads
+  // the G-buffer), since it is passed on as the node made it.
   virtual bool renders_by_band() const { return false; }
 };
 

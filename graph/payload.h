@@ -7,6 +7,7 @@
 // what lets the executor skip a node whose inputs did not change (DESIGN.md "Skipping").
 #include <cstdint>
 #include <memory>
+#include <vector>
 #include <string_view>
 #include <typeindex>
 
@@ -18,10 +19,10 @@ struct PayloadType {
   std::string_view name;  // as shown in `r2m nodes` and in error messages
   std::type_index type;
   std::string_view doc;
-  // Where the pixel rows of a payload are, for a type that nodes may render by band (see
-  // graph/band.h); null for every other type. The payload is not yet published when the
-  // framework fills the other processes' rows through it.
-  RowSpan (*rows)(const void* payload) = nullptr;
+  // Where the pixel rows of a payload are (one span per array of pixels), for a type that
+  // nodes may render by band (see graph/band.h); null for every other type. The payload is
+  // not yet published when the framework fills the other processes' rows through them.
+  std::vector<RowSpan> (*rows)(const void* payload) = nullptr;
 };
 
 // Each payload type is bound to its name once, next to the C++ type, with
@@ -39,7 +40,7 @@ const PayloadType& payload_type();
   }
 
 // R2M_PAYLOAD_TYPE_ROWS(Type, "name", "doc", rows): the same for a type that can be split
-// into pixel rows; `rows` is a function `RowSpan(const Type&)`.
+// into pixel rows; `rows` is a function `std::vector<RowSpan>(const Type&)`.
 #define R2M_PAYLOAD_TYPE_ROWS(CppType, Name, Doc, RowsOf)                                      \
   namespace r2m::graph {                                                                       \
   template <>                                                                                  \

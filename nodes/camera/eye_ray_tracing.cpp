@@ -239,16 +239,20 @@ EyeRayStatistics trace_eye_rays(const accel::AccelState& accel, const scene::Sce
                    std::tan(0.5f * state.camera.fov_y),
                    static_cast<float>(options.width) / static_cast<float>(options.height)};
   const int packet_width = resolve_packet_width(accel, options.packet_width);
+  const graph::RowBand rows = options.rows.clamped(options.height);
   const int blocks_x = (options.width + kMacroblock - 1) / kMacroblock;
-  const int blocks_y = (options.height + kMacroblock - 1) / kMacroblock;
+  const int first_block_row = rows.begin / kMacroblock;
+  const int blocks_y = std::max(0, (rows.end + kMacroblock - 1) / kMacroblock - first_block_row);
   tbb::parallel_for(tbb::blocked_range<int>(0, blocks_x * blocks_y), [&](const tbb::blocked_range<int>& range) {
     for (int block = range.begin(); block != range.end(); ++block)
-      trace_macroblock(setup, options.mode, packet_width, block % blocks_x, block / blocks_x);
+      trace_macroblock(setup, options.mode, packet_width, block % blocks_x, first_block_row + block / blocks_x);
   });
 
   EyeRayStatistics statistics;
-  statistics.rays = static_cast<std::uint64_t>(options.width) * static_cast<std::uint64_t>(options.height);
-  for (std::uint32_t id : gbuffer.object_id) statistics.hits += id != kNoHit ? 1 : 0;
+  statistics.rays = static_cast<std::uint64_t>(options.width) * static_cast<std::uint64_t>(rows.rows());
+  for (std::size_t i = static_cast<std::size_t>(rows.begin) * options.width;
+       i < static_cast<std::size_t>(rows.end) * options.width; ++i)
+    statistics.hits += gbuffer.object_id[i] != kNoHit ? 1 : 0;
   statistics.packet_width = options.mode == TraceMode::packet ? packet_width : 0;
   return statistics;
 }

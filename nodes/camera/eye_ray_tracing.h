@@ -6,6 +6,7 @@
 // depend on which Embree kernel found it.
 #include <cstdint>
 
+#include "graph/band.h"
 #include "nodes/accel/accel.h"
 #include "nodes/camera/gbuffer.h"
 
@@ -18,6 +19,7 @@ struct EyeRayOptions {
   int height = 512;
   TraceMode mode = TraceMode::packet;
   int packet_width = 0;  // 16, 8 or 4; 0 = the widest the CPU runs natively
+  graph::RowBand rows;   // only these rows are traced (a node rendering by band); default all
 };
 
 struct EyeRayStatistics {

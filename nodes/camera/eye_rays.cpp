@@ -46,7 +46,9 @@ class EyeRays : public graph::Node {
     const auto accel = context.input<accel::AccelState>("accel");
     const auto snapshot = context.input<scene::SceneSnapshot>("scene");
     auto gbuffer = std::make_shared<GBuffer>();
-    const EyeRayStatistics statistics = trace_eye_rays(*accel, snapshot->state, options_, context.frame(), *gbuffer);
+    EyeRayOptions options = options_;
+    options.rows = context.band();
+    const EyeRayStatistics statistics = trace_eye_rays(*accel, snapshot->state, options, context.frame(), *gbuffer);
     gbuffer->camera_feed = snapshot->camera_feed;
     context.counter("rays", static_cast<double>(statistics.rays));
     context.counter("hits", static_cast<double>(statistics.hits));
@@ -57,6 +59,10 @@ class EyeRays : public graph::Node {
     context.output<GBuffer>("gbuffer", std::move(gbuffer));
     context.output<MotionSource>("motion", std::shared_ptr<const MotionSource>(std::move(motion)));
   }
+
+  // Each pixel's ray from the camera alone. `motion` reads the G-buffer when asked, by which
+  // time the framework has filled in the other processes' rows.
+  bool renders_by_band() const override { return true; }
 
  private:
   void dump(const graph::Context& context, const GBuffer& gbuffer, const GBufferMotion& motion) const {

@@ -44,9 +44,9 @@ namespace r2m::image {
 // The framework writes the other processes' bands into an image a node rendered by band,
 // before anything downstream sees it: that is the one place an image is written after
 // it was handed on, hence the const_cast.
-inline graph::RowSpan radiance_rows(const RadianceImage& image) {
-  return {reinterpret_cast<std::byte*>(const_cast<glm::vec3*>(image.pixels.data())),
-          sizeof(glm::vec3) * static_cast<std::size_t>(image.width), image.height};
+inline std::vector<graph::RowSpan> radiance_rows(const RadianceImage& image) {
+  return {{reinterpret_cast<std::byte*>(const_cast<glm::vec3*>(image.pixels.data())),
+           sizeof(glm::vec3) * static_cast<std::size_t>(image.width), image.height}};
 }
 }  // namespace r2m::image
 
