@@ -15,5 +15,5 @@ if(TARGET r2m_distributed AND MPIEXEC_EXECUTABLE AND NOT R2M_SANITIZE)
            COMMAND ${bit_identical} 2 ${CMAKE_SOURCE_DIR}/pipelines/cornell-box.yaml)
   set_tests_properties(distributed_reference_two_processes distributed_coupled_per_pixel_two_processes
                        distributed_coupled_cache_two_processes
-                       PROPERTIES TIMEOUT 120 ENVIRONMENT "R2M_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+                       PROPERTIES TIMEOUT 120 LABELS integration ENVIRONMENT "R2M_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
 endif()
