@@ -1056,6 +1056,26 @@ const CoefficientCodes& coefficient_codes() {
   return codes;
 }
 
+// The rate-distortion quantiser's view of the same tables: bits of (run, |level|) with the
+// sign, per table, for every run a block can have; 0 where only an escape codes it.
+struct CoefficientBits {
+  static constexpr int kRuns = 64, kLevels = CoefficientCodes::kLevels;
+  std::array<std::array<std::uint8_t, kRuns * kLevels>, 2> bits{};
+  CoefficientBits() {
+    const CoefficientCodes& codes = coefficient_codes();
+    for (int table = 0; table < 2; ++table)
+      for (int run = 0; run < CoefficientCodes::kRuns; ++run)
+        for (int level = 1; level < kLevels; ++level) {
+          const VlcCode code = codes.find(table == 0 ? CoefficientTable::zero : CoefficientTable::one, run, level);
+          bits[table][run * kLevels + level] = static_cast<std::uint8_t>(code.length == 0 ? 0 : code.length + 1);
+        }
+  }
+};
+const CoefficientBits& coefficient_bit_counts() {
+  static const CoefficientBits bits;
+  return bits;
+}
+
 #if defined(__AVX512BW__)
 // permutex2var indices that put 64 natural-order int16 levels (two registers) in scan order.
 struct ScanIndices {
@@ -1299,6 +1319,7 @@ class PictureCoder {
   // Bits a coded macroblock spends besides its coefficients when it could have been skipped
   // instead: address increment, macroblock_type, coded_block_pattern (typical lengths).
   static constexpr int kCodedHeaderBits = 8;
+  static constexpr int kTransformSkipActivity = 10;
 
   // Rate term of the mode decisions: SAD units per bit, growing with the quantiser step.
   int lambda_for(int mb_x, int mb_y) const { return std::max(1, macroblock_qscale_[index(mb_x, mb_y)] / 2); }
@@ -1494,8 +1515,10 @@ class PictureCoder {
 
   int coefficient_bits(CoefficientTable table, int run, int magnitude, bool first_coded) const {
     if (first_coded && run == 0 && magnitude == 1) return 2;
-    const VlcCode code = coefficient_codes_.find(table, run, magnitude);
-    if (code.length != 0) return code.length + 1;
+    if (magnitude < CoefficientBits::kLevels) {
+      const int bits = coefficient_bits_.bits[table == CoefficientTable::zero ? 0 : 1][run * CoefficientBits::kLevels + magnitude];
+      if (bits != 0) return bits;
+    }
     if (!c_.mpeg1) return 24;
     return magnitude <= 127 ? 20 : 28;
   }
@@ -1514,11 +1537,14 @@ class PictureCoder {
     int bits = 0;                // coefficient codes and end_of_block
   };
 
-  // Lowers levels (from the highest frequency down) wherever that lowers J: a magnitude one
-  // step smaller, or a +-1 dropped and its run merged into the next coefficient's. Returns the
-  // block's remaining cost; levels from scan position `first` on (1 for intra AC).
-  BlockCost trim_levels(const float* coefficients, std::int16_t* levels, int first, bool intra, CoefficientTable table,
-                        const QuantiserMatrix& matrix, int quantiser_scale, float lambda) const {
+  // Lowers a non-intra block's levels (from the highest frequency down) wherever that lowers
+  // J: a magnitude one step smaller, or a +-1 dropped and its run merged into the next
+  // coefficient's. Returns the block's remaining cost.
+  BlockCost trim_levels(const float* coefficients, std::int16_t* levels, const QuantiserMatrix& matrix,
+                        int quantiser_scale, float lambda) const {
+    constexpr int first = 0;
+    constexpr bool intra = false;
+    constexpr CoefficientTable table = CoefficientTable::zero;
     int positions[64];
     int count = 0;
     for (std::uint64_t coded = nonzero_in_scan_order(levels) & ~((std::uint64_t{1} << first) - 1); coded != 0;
@@ -1526,7 +1552,7 @@ class PictureCoder {
       positions[count++] = __builtin_ctzll(coded);
     const bool non_intra = !intra;
     BlockCost cost;
-    cost.bits = count > 0 || non_intra ? static_cast<int>(end_of_block_code(table).length) : 0;
+    cost.bits = count > 0 || non_intra ? end_of_block_bits_[table == CoefficientTable::zero ? 0 : 1] : 0;
     // The nearest coded coefficient above the one at hand, once decided.
     int next_position = -1, next_magnitude = 0, next_bits = 0;
     for (int k = count - 1; k >= 0; --k) {
@@ -1654,10 +1680,10 @@ class PictureCoder {
             forward_dct(plane.at(mb_x * 8, mb_y * 8), plane.width, coefficients);
           }
           quantise_intra(coefficients, *c_.intra_matrix, (*c_.intra_steps)[quantiser_scale], setup, levels[block]);
-          if (minimal_)
-            std::fill(levels[block] + 1, levels[block] + 64, 0);
-          else
-            trim_levels(coefficients, levels[block], 1, true, intra_table, *c_.intra_matrix, quantiser_scale, lambda);
+          // Intra levels are not trimmed: at the I-pictures' small lambda, with the intra
+          // quantiser's rounding below the midpoint, trimming them changed the BD-rate by
+          // 0.1 % at most on the rendered sequences, not worth the time.
+          if (minimal_) std::fill(levels[block] + 1, levels[block] + 64, 0);
         }
       } else {
         predict_macroblock(choice, mb_x, mb_y, prediction);
@@ -1676,10 +1702,14 @@ class PictureCoder {
             // A coded block costs at least 4 bits (one coefficient, end_of_block) and can save
             // no more than its energy (Parseval): below 4 lambda it would be dropped anyway.
             if (static_cast<float>(residual_energy(residual)) < 4.0f * lambda) continue;
+            // Nor is a block of small residual worth its transform: below 10 qscale (sum of
+            // absolute residuals) it is left to the prediction, as FFmpeg's mpeg2video does.
+            // (15 qscale measured 3-8 % faster on the rendered sequences, BD-rate within
+            // 0.4 %, but starved CBR at low qscale: BitrateScheduleIsFollowed.)
+            if (activity < kTransformSkipActivity * quantiser_scale) continue;
             forward_dct(residual, coefficients);
             if (!quantise_non_intra(coefficients, *c_.non_intra_matrix, steps, setup, levels[block])) continue;
-            const BlockCost cost = trim_levels(coefficients, levels[block], 0, false, CoefficientTable::zero,
-                                               *c_.non_intra_matrix, quantiser_scale, lambda);
+            const BlockCost cost = trim_levels(coefficients, levels[block], *c_.non_intra_matrix, quantiser_scale, lambda);
             // A block not worth its bits is left to the prediction.
             if (cost.distortion_saved < lambda * static_cast<float>(cost.bits)) continue;
             pattern |= 1 << (5 - block);
@@ -1837,6 +1867,9 @@ class PictureCoder {
 
   const Context& c_;
   const CoefficientCodes& coefficient_codes_ = coefficient_codes();
+  const CoefficientBits& coefficient_bits_ = coefficient_bit_counts();
+  const std::array<int, 2> end_of_block_bits_{static_cast<int>(end_of_block_code(CoefficientTable::zero).length),
+                                              static_cast<int>(end_of_block_code(CoefficientTable::one).length)};
   char type_;
   const Frame& source_;
   const LumaDct* source_dct_;  // null: transform intra luma here
