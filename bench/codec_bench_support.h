@@ -261,6 +261,25 @@ inline RatePoint run_ffmpeg(const Frames& frames, int qscale, bool zero_motion) 
   return point;
 }
 
+// The mpeg2video options that decide bits besides GOP and qscale, as the opened encoder
+// reports them (the bench leaves them at libavcodec's defaults), so the comparison says
+// what it compares against (motion_est 1 is epzs; cmp 0 is SAD).
+inline std::string ffmpeg_decision_options() {
+  const AVCodec* codec = avcodec_find_encoder(AV_CODEC_ID_MPEG2VIDEO);
+  AVCodecContext* context = avcodec_alloc_context3(codec);
+  std::string text;
+  for (const char* name : {"motion_est", "mbd", "trellis", "intra_vlc", "cmp", "subcmp", "mbcmp", "dia_size", "last_pred",
+                           "bidir_refine", "mpv_flags"}) {
+    std::uint8_t* value = nullptr;
+    if (av_opt_get(context, name, AV_OPT_SEARCH_CHILDREN, &value) >= 0 && value != nullptr) {
+      text += (text.empty() ? "" : ", ") + std::string(name) + "=" + reinterpret_cast<const char*>(value);
+      av_free(value);
+    }
+  }
+  avcodec_free_context(&context);
+  return text;
+}
+
 // Bjontegaard delta rate with piecewise-linear log-rate over PSNR (robust for few points):
 // the mean relative rate difference of `test` against `anchor` over their common PSNR range.
 inline double bd_rate(std::vector<RatePoint> anchor, std::vector<RatePoint> test) {

@@ -260,8 +260,9 @@ int main(int argc, char** argv) {
               std::thread::hardware_concurrency());
   std::printf("rendered sequences %dx%d, %d frames, coded as 30 fps, N=12 M=3 open GOP, constant qscale\n",
               size, size, frame_count);
-  std::printf("rendering: direct light only (no indirect light, no VPLs), the scenes' 2 s paths over %d frames\n\n",
+  std::printf("rendering: direct light only (no indirect light, no VPLs), the scenes' 2 s paths over %d frames\n",
               frame_count);
+  std::printf("ffmpeg mpeg2video at libavcodec's defaults: %s\n\n", ffmpeg_decision_options().c_str());
   // quantiser_scale_code 2..31 (FFmpeg's -qscale range above the lossless-ish code 1).
   const std::vector<int> qscales = {4, 6, 8, 12, 16, 24, 32, 46, 62};
 
