@@ -6,6 +6,8 @@ function(r2m_bench name)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${name}.cpp)
     add_executable(${name} ${name}.cpp)
     target_link_libraries(${name} PRIVATE ${ARG_LIBS})
+    # bench/machine.h and the other bench/ headers, for benchmarks that link no r2m library.
+    target_include_directories(${name} PRIVATE ${CMAKE_SOURCE_DIR})
   endif()
 endfunction()
 

@@ -20,17 +20,13 @@
 #include <tbb/parallel_for.h>
 
 #include "nodes/camera/eye_ray_tracing.h"
+#include "bench/machine.h"
 
 namespace {
 
 using namespace r2m;
 
-std::string cpu_model() {
-  std::ifstream in("/proc/cpuinfo");
-  for (std::string line; std::getline(in, line);)
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown";
-}
+using r2m::bench::cpu_model;
 
 // Traversal only: the same macroblock tiling as trace_eye_rays, discarding the hits.
 std::uint64_t intersect_only(const accel::AccelState& accel, int width, int height, camera::TraceMode mode,

@@ -24,6 +24,7 @@ extern "C" {
 #include <vector>
 
 #include "nodes/codec/mpeg_encoder.h"
+#include "bench/machine.h"
 
 namespace r2m::codec::bench {
 
@@ -40,13 +41,7 @@ struct Clock {
 
 inline double seconds_since(Clock::time_point start) { return (Clock::now() - start).count(); }
 
-inline std::string cpu_model() {
-  std::ifstream info("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(info, line))
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown";
-}
+using r2m::bench::cpu_model;
 
 // Motion fields are megabytes each, allocated by the renderer's side and freed by the encoder;
 // glibc's default would hand the top of the heap back to the kernel on every free (a brk

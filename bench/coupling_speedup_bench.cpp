@@ -44,17 +44,13 @@
 #include <yaml-cpp/yaml.h>
 
 #include "nodes/sink/video_decoder.h"
+#include "bench/machine.h"
 
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string cpu_model() {
-  std::ifstream in("/proc/cpuinfo");
-  for (std::string line; std::getline(in, line);)
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown CPU";
-}
+using r2m::bench::cpu_model;
 
 fs::path source_dir() {
   if (const char* dir = std::getenv("R2M_SOURCE_DIR")) return dir;

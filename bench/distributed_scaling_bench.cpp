@@ -43,17 +43,13 @@
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
+#include "bench/machine.h"
 
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string cpu_model() {
-  std::ifstream in("/proc/cpuinfo");
-  for (std::string line; std::getline(in, line);)
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown CPU";
-}
+using r2m::bench::cpu_model;
 
 std::string load_average() {
   std::ifstream in("/proc/loadavg");

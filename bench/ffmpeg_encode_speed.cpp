@@ -12,15 +12,11 @@
 
 #include "nodes/codec/ffmpeg/ffmpeg_encoder.h"
 #include "nodes/sink/test_pattern.h"
+#include "bench/machine.h"
 
 namespace {
 
-std::string cpu_model() {
-  std::ifstream cpuinfo("/proc/cpuinfo");
-  for (std::string line; std::getline(cpuinfo, line);)
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown CPU";
-}
+using r2m::bench::cpu_model;
 
 }  // namespace
 

@@ -21,18 +21,14 @@
 #include <oneapi/tbb/task_arena.h>
 
 #include "nodes/light/photon_tracing.h"
+#include "bench/machine.h"
 
 namespace {
 
 using namespace r2m;
 namespace fs = std::filesystem;
 
-std::string cpu_model() {
-  std::ifstream in("/proc/cpuinfo");
-  for (std::string line; std::getline(in, line);)
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown";
-}
+using r2m::bench::cpu_model;
 
 double milliseconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();

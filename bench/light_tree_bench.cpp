@@ -18,6 +18,7 @@
 #include "nodes/light/light_tree.h"
 #include "nodes/light/lightcut.h"
 #include "nodes/light/synthetic_scene.h"
+#include "bench/machine.h"
 
 namespace {
 
@@ -28,13 +29,7 @@ double seconds_since(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
-std::string cpu_model() {
-  std::ifstream cpuinfo("/proc/cpuinfo");
-  for (std::string line; std::getline(cpuinfo, line);) {
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  }
-  return "unknown";
-}
+using r2m::bench::cpu_model;
 
 struct CutFigures {
   double evaluations_per_second = 0.0;

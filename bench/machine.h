@@ -1,0 +1,16 @@
+#pragma once
+// The machine a benchmark's figures came from, for the line each benchmark prints first.
+#include <fstream>
+#include <string>
+
+namespace r2m::bench {
+
+// The CPU model as /proc/cpuinfo names it.
+inline std::string cpu_model() {
+  std::ifstream info("/proc/cpuinfo");
+  for (std::string line; std::getline(info, line);)
+    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
+  return "unknown CPU";
+}
+
+}  // namespace r2m::bench
