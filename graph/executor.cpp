@@ -166,6 +166,7 @@ class Executor {
     record.thread = oneapi::tbb::this_task_arena::current_thread_index();
     record.cached = cached;
     record.begin_ns = profile_->now_ns();
+    const std::int64_t cpu_begin_ns = Profile::thread_cpu_now_ns();
     FrameOutputs outputs{inputs.frame, nullptr, false};
     std::vector<Context::FrameStat> frame_stats;
     if (cached) {
@@ -208,6 +209,7 @@ class Executor {
         if (stat.frame == inputs.frame) state.previous_frame_stats.push_back(stat);
     }
     record.end_ns = profile_->now_ns();
+    record.thread_cpu_ns = Profile::thread_cpu_now_ns() - cpu_begin_ns;
     for (const Context::FrameStat& stat : frame_stats) profile_->add_frame_stat(stat);
     profile_->add(std::move(record));
     return outputs;

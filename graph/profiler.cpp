@@ -1,5 +1,7 @@
 #include "graph/profiler.h"
 
+#include <time.h>
+
 #include <algorithm>
 #include <fstream>
 #include <map>
@@ -11,6 +13,12 @@
 namespace r2m::graph {
 
 Profile::Profile(std::vector<ProfiledNode> nodes) : nodes_(std::move(nodes)), start_(std::chrono::steady_clock::now()) {}
+
+std::int64_t Profile::thread_cpu_now_ns() {
+  timespec now{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &now);
+  return static_cast<std::int64_t>(now.tv_sec) * 1000000000 + now.tv_nsec;
+}
 
 std::int64_t Profile::now_ns() const {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - start_).count();
@@ -154,7 +162,7 @@ void Profile::write_trace(const std::filesystem::path& path) const {
   json events = json::array();
   std::set<int> threads;
   for (const ExecutionRecord& r : records()) {
-    json args = {{"frame", r.frame}, {"cached", r.cached}};
+    json args = {{"frame", r.frame}, {"cached", r.cached}, {"cpu_ms", r.thread_cpu_ns / 1e6}};
     for (const auto& [name, value] : r.counters) args[name] = value;
     events.push_back({{"name", nodes_[r.node].name},
                       {"cat", nodes_[r.node].type},
@@ -170,8 +178,14 @@ void Profile::write_trace(const std::filesystem::path& path) const {
   for (int t : threads)
     events.push_back({{"name", "thread_name"}, {"ph", "M"}, {"pid", 1}, {"tid", t},
                       {"args", {{"name", fmt::format("worker {}", t)}}}});
+  // The run's start on the machine's monotonic clock, which lines up the traces of the
+  // processes of a distributed run on one machine.
+  const double start_us =
+      std::chrono::duration<double, std::micro>(start_.time_since_epoch()).count();
   std::ofstream out(path);
-  out << json{{"traceEvents", events}, {"displayTimeUnit", "ms"}}.dump() << "\n";
+  out << json{{"traceEvents", events}, {"displayTimeUnit", "ms"}, {"otherData", {{"steady_clock_start_us", start_us}}}}
+             .dump()
+      << "\n";
   if (!out) throw std::runtime_error("cannot write " + path.string());
 }
 
@@ -194,7 +208,7 @@ void Profile::write_stats(const std::filesystem::path& path, const PipelineInfo&
   std::map<int, json> frames;
   for (const ExecutionRecord& r : all) {
     json& frame = frames[r.frame];
-    json node = {{"type", nodes_[r.node].type}, {"ms", r.ms()}, {"cached", r.cached}};
+    json node = {{"type", nodes_[r.node].type}, {"ms", r.ms()}, {"cpu_ms", r.thread_cpu_ns / 1e6}, {"cached", r.cached}};
     json counters = json::object();
     for (const auto& [name, value] : r.counters) counters[name] = value;
     node["counters"] = counters;

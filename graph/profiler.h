@@ -21,6 +21,9 @@ struct ExecutionRecord {
   int thread = 0;
   std::int64_t begin_ns = 0;  // since the run started
   std::int64_t end_ns = 0;
+  // CPU time of the thread that ran the node (with more than one worker, only its own share):
+  // beside the wall time it tells work from time the thread was preempted on a loaded machine.
+  std::int64_t thread_cpu_ns = 0;
   bool cached = false;
   std::vector<std::pair<std::string, double>> counters;
   double ms() const { return (end_ns - begin_ns) / 1e6; }
@@ -54,6 +57,7 @@ class Profile {
   explicit Profile(std::vector<ProfiledNode> nodes);
 
   std::int64_t now_ns() const;
+  static std::int64_t thread_cpu_now_ns();
   void add(ExecutionRecord record);
   void add_frame_stat(const Context::FrameStat& stat);
   void set_wall_seconds(double seconds) { wall_seconds_ = seconds; }

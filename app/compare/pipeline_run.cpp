@@ -156,6 +156,14 @@ RunOutcome run_pipeline_request(const RunRequest& request) {
   if (!writes) {
     std::error_code ignored;
     std::filesystem::remove_all(scratch, ignored);
+    // Each process's own profile beside rank 0's, for reading where the others waited.
+    const std::filesystem::path own =
+        request.out.value_or(std::filesystem::path("out") / pipeline.info.name) / fmt::format("rank{}", cluster->rank());
+    std::filesystem::create_directories(own, ignored);
+    if (!ignored) {
+      result.profile->write_trace(own / "trace.json");
+      result.profile->write_stats(own / "stats.json", pipeline.info);
+    }
     outcome.exit_code = result.failure ? exit_failed : 0;
     if (result.failure) fmt::print(stderr, "r2m: process {}: error: {}\n", cluster->rank(), result.failure->format());
     return outcome;
