@@ -80,6 +80,7 @@ class Executor {
 
   RunResult run() {
     const int threads = options_.threads > 0 ? options_.threads : oneapi::tbb::info::default_concurrency();
+    single_worker_ = threads == 1;
     oneapi::tbb::task_arena arena(threads);
     const auto start = std::chrono::steady_clock::now();
     arena.execute([&] { build_and_run(); });
@@ -185,9 +186,17 @@ class Executor {
       }
       try {
         const auto begin = std::chrono::steady_clock::now();
+        const std::int64_t band_cpu_begin_ns = Profile::thread_cpu_now_ns();
         instance.node->process(context);
         if (band_state) {
-          outputs.band_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
+          // The cost the bands are balanced by. With one worker thread the node's CPU time:
+          // on a shared machine its wall time also counts the time others had the core, and
+          // bands sized by that swing from one process to the other frame after frame. With
+          // more workers the node's own work is spread over threads that also run other nodes,
+          // so there only the wall time measures it.
+          outputs.band_seconds =
+              single_worker_ ? (Profile::thread_cpu_now_ns() - band_cpu_begin_ns) / 1e9
+                             : std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
           context.counter("band_rows", context.band_.rows());
         }
         for (std::size_t p = 0; p < descriptor.outputs.size(); ++p)
@@ -414,6 +423,7 @@ class Executor {
   std::mutex failure_mutex_;
   std::optional<RunFailure> failure_;
   std::atomic<int> frames_completed_{0};
+  bool single_worker_ = false;
 };
 
 RunResult run_pipeline(Pipeline& pipeline, const RunOptions& options) {
