@@ -2,6 +2,7 @@
 // this one, joined by an in-memory cluster, each running the same pipeline with one worker
 // thread. Nodes that render by band must see bands that tile the frame, and every process
 // must end with the single-process values, however the processes' nodes interleave.
+#include <chrono>
 #include <condition_variable>
 #include <map>
 #include <mutex>
@@ -65,6 +66,39 @@ const NodeDescriptor band_rows_descriptor{
     .parameters = {{.name = "scale", .kind = ParamKind::integer, .default_value = "1", .min = 1, .max = 100,
                     .doc = "row multiplier"}},
     .create = &create_node<BandRows>};
+
+// Rows of equal CPU cost, after which the node sleeps `sleep_ms`: wall time that is not work,
+// like the time another program has the core on a shared machine.
+class SleepyBandRows : public Node {
+ public:
+  explicit SleepyBandRows(const NodeSetup& setup)
+      : height_(setup.pipeline->height), sleep_ms_(static_cast<int>(setup.parameters.integer("sleep_ms"))) {}
+  void process(Context& context) override {
+    auto image = std::make_shared<TestRows>();
+    image->rows.assign(static_cast<std::size_t>(height_), 0);
+    const RowBand band = context.band().clamped(height_);
+    volatile std::int64_t spin = 0;
+    for (int r = band.begin; r < band.end; ++r) {
+      for (int i = 0; i < 200000; ++i) spin = spin + i;
+      image->rows[static_cast<std::size_t>(r)] = (context.frame() + 1) * 1000 + r;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(sleep_ms_));
+    context.output<TestRows>("rows", std::move(image));
+  }
+  bool renders_by_band() const override { return true; }
+
+ private:
+  int height_;
+  int sleep_ms_;
+};
+
+const NodeDescriptor sleepy_band_rows_descriptor{
+    .type_name = "test_sleepy_band_rows",
+    .doc = "rows of equal cost by band, then a sleep",
+    .outputs = {port<TestRows>("rows", "the rows")},
+    .parameters = {{.name = "sleep_ms", .kind = ParamKind::integer, .default_value = "0", .min = 0, .max = 1000,
+                    .doc = "sleep after the rows"}},
+    .create = &create_node<SleepyBandRows>};
 
 // The sum of every row of both inputs, per frame, for the test to compare.
 std::mutex sums_mutex;
@@ -181,15 +215,27 @@ Registry band_registry() {
   Registry registry;
   registry.add(band_rows_descriptor);
   registry.add(rows_sum_descriptor);
+  registry.add(sleepy_band_rows_descriptor);
   return registry;
+}
+
+Pipeline load_test_pipeline(const std::string& text) {
+  static Registry registry = band_registry();
+  PipelineLoader loader(registry);
+  Diagnostics diagnostics;
+  Pipeline pipeline = loader.parse_text(text, "band.yaml", diagnostics);
+  loader.create(pipeline, diagnostics);
+  loader.apply_parameters(pipeline, {}, diagnostics);
+  loader.link(pipeline, diagnostics);
+  loader.validate(pipeline, diagnostics);
+  loader.instantiate(pipeline, nullptr, diagnostics);
+  EXPECT_TRUE(diagnostics.empty()) << diagnostics.format();
+  return pipeline;
 }
 
 // Two band nodes, so a process with one worker may run either first.
 RunResult run_process(Cluster* cluster, int process, bool balance_by_cost) {
-  static Registry registry = band_registry();
-  PipelineLoader loader(registry);
-  Diagnostics diagnostics;
-  Pipeline pipeline = loader.parse_text(fmt::format(R"(
+  Pipeline pipeline = load_test_pipeline(fmt::format(R"(
 frames: 10
 resolution: [16, 160]
 max_frames_in_flight: 2
@@ -201,14 +247,7 @@ edges:
   - first -> sum.a
   - second -> sum.b
 )",
-                                                    process),
-                                        "band.yaml", diagnostics);
-  loader.create(pipeline, diagnostics);
-  loader.apply_parameters(pipeline, {}, diagnostics);
-  loader.link(pipeline, diagnostics);
-  loader.validate(pipeline, diagnostics);
-  loader.instantiate(pipeline, nullptr, diagnostics);
-  EXPECT_TRUE(diagnostics.empty()) << diagnostics.format();
+                                                 process));
   RunOptions options;
   options.threads = 1;
   options.cluster = cluster;
@@ -245,6 +284,50 @@ TEST(DistributedExecutor, EveryProcessEndsWithTheSingleProcessRowsEqualBands) {
 
 TEST(DistributedExecutor, EveryProcessEndsWithTheSingleProcessRowsBandsByCost) {
   expect_every_process_has_the_single_process_sums(3, true);
+}
+
+// With one worker the bands follow the work, not the wall time: process 0 sleeps 30 ms a
+// frame (as when another program holds its core), on rows that cost the same CPU everywhere,
+// so the bands must stay equal. Balanced by wall time, process 0 would lose rows.
+TEST(DistributedExecutor, BandsByCostFollowTheCpuTimeWithOneWorker) {
+  Hub hub(2);
+  std::vector<std::unique_ptr<HubCluster>> clusters;
+  for (int p = 0; p < 2; ++p) clusters.push_back(std::make_unique<HubCluster>(hub, p));
+  std::vector<RunResult> results(2);
+  std::vector<std::thread> threads;
+  for (int p = 0; p < 2; ++p)
+    threads.emplace_back([&, p] {
+      Pipeline pipeline = load_test_pipeline(fmt::format(R"(
+frames: 8
+resolution: [16, 160]
+max_frames_in_flight: 2
+nodes:
+  rows: {{type: test_sleepy_band_rows, sleep_ms: {}}}
+  sum: {{type: test_rows_sum, process: {}}}
+edges:
+  - rows -> sum.a
+  - rows -> sum.b
+)",
+                                                         p == 0 ? 30 : 0, 10 + p));
+      RunOptions options;
+      options.threads = 1;
+      options.cluster = clusters[static_cast<std::size_t>(p)].get();
+      options.balance_by_cost = true;
+      results[static_cast<std::size_t>(p)] = run_pipeline(pipeline, options);
+    });
+  for (std::thread& t : threads) t.join();
+  for (int p = 0; p < 2; ++p) ASSERT_FALSE(results[static_cast<std::size_t>(p)].failure) << "process " << p;
+  int frames = 0;
+  for (const ExecutionRecord& record : results[0].profile->records()) {
+    if (results[0].profile->nodes()[record.node].name != "rows") continue;
+    ++frames;
+    for (const auto& [name, value] : record.counters) {
+      if (name != "band_rows") continue;
+      EXPECT_EQ(value, 80) << "frame " << record.frame << ": " << record.thread_cpu_ns / 1e6 << " ms CPU, "
+                           << record.ms() << " ms wall";
+    }
+  }
+  EXPECT_EQ(frames, 8);
 }
 
 }  // namespace
