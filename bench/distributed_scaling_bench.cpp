@@ -25,6 +25,13 @@
 // halo rows, slice transfers or broadcasts: every other input is computed on every process.
 // The model's figure for 2 processes at R is printed beside the measured one.
 //
+// Per process (process r > 0 writes rank<r>/trace.json), per frame: the time in nodes, their
+// CPU time, and the time waiting on the others' rows. The model is checked on CPU time as
+// well, which other programs on the machine do not change; the wall-time check needs a core
+// per process, and the bench says when a process had less. Mind the kernel's autogroup
+// scheduling: the cores are shared between sessions, so a busy program in another session
+// leaves the 2 processes of this one a single core between them.
+//
 //   build/bench/distributed_scaling_bench [--resolution 128x96] [--frames 8]
 //       [--pipeline pipelines/cornell-box.yaml] [--set node.parameter=value ...]
 #include <mpi.h>
@@ -58,6 +65,13 @@ std::string load_average() {
   return one + " " + five;
 }
 
+std::string autogroup_scheduling() {
+  std::ifstream in("/proc/sys/kernel/sched_autogroup_enabled");
+  int enabled = 0;
+  if (!(in >> enabled)) return "unknown";
+  return enabled ? "yes" : "no";
+}
+
 // In-place allgather of `bytes` split in two, as a band exchange of two processes does.
 int probe(std::size_t bytes) {
   int provided = 0;
@@ -89,9 +103,49 @@ int probe(std::size_t bytes) {
   return 0;
 }
 
+// One process of a run over the steady-state frames, from its own trace.
+struct Process {
+  double frame_ms = 0;
+  double node_ms = 0;      // wall time in nodes, per frame
+  double node_cpu_ms = 0;  // CPU time in nodes, per frame
+  // Wall time with no node running on the (single) worker: waiting on the other processes'
+  // rows, since with one worker every other input is computed here.
+  double idle_ms = 0;
+  double core_share() const { return node_ms > 0 ? node_cpu_ms / node_ms : 0; }
+};
+
+Process read_process(const fs::path& trace_file) {
+  const nlohmann::json trace = nlohmann::json::parse(std::ifstream(trace_file));
+  std::map<int, double> done;
+  for (const auto& event : trace["traceEvents"]) {
+    if (!event.contains("args") || !event["args"].contains("frame")) continue;
+    const int frame = event["args"]["frame"].get<int>();
+    done[frame] = std::max(done[frame], event["ts"].get<double>() + event["dur"].get<double>());
+  }
+  if (done.size() < 4) throw std::runtime_error("too few frames in " + trace_file.string());
+  const double from = done.at(1), to = done.rbegin()->second, frames = static_cast<double>(done.size()) - 2;
+  Process process;
+  process.frame_ms = (to - from) / 1000.0 / frames;
+  double wall_us = 0, cpu_ms = 0;
+  for (const auto& event : trace["traceEvents"]) {
+    if (!event.contains("args") || !event["args"].contains("frame")) continue;
+    const double begin = event["ts"].get<double>(), duration = event["dur"].get<double>();
+    const double inside = std::min(begin + duration, to) - std::max(begin, from);
+    if (inside <= 0) continue;
+    wall_us += inside;
+    cpu_ms += event["args"].value("cpu_ms", 0.0) * inside / std::max(duration, 1e-9);
+  }
+  process.node_ms = wall_us / 1000.0 / frames;
+  process.node_cpu_ms = cpu_ms / frames;
+  process.idle_ms = std::max(0.0, process.frame_ms - process.node_ms);
+  return process;
+}
+
 struct Run {
   double frame_ms = 0;  // steady state
+  std::vector<Process> processes;
   std::map<std::string, double> node_ms;
+  std::map<std::string, double> node_cpu_ms;
   std::map<std::string, bool> band;  // node renders by band (in a distributed run)
   double bytes_sent_per_frame = 0;
   double exchanges_per_frame = 0;
@@ -107,15 +161,10 @@ Run run(const std::string& launcher, const std::string& pipeline, const std::str
   command += " > " + quoted((out.string() + ".log")) + " 2>&1";
   if (std::system(command.c_str()) != 0) throw std::runtime_error("failed: " + command);
   Run result;
-  const nlohmann::json trace = nlohmann::json::parse(std::ifstream(out / "trace.json"));
-  std::map<int, double> done;
-  for (const auto& event : trace["traceEvents"]) {
-    if (!event.contains("args") || !event["args"].contains("frame")) continue;
-    const int frame = event["args"]["frame"].get<int>();
-    done[frame] = std::max(done[frame], event["ts"].get<double>() + event["dur"].get<double>());
-  }
-  if (done.size() < 4) throw std::runtime_error("too few frames in " + (out / "trace.json").string());
-  result.frame_ms = (done.rbegin()->second - done.at(1)) / 1000.0 / (static_cast<double>(done.size()) - 2);
+  result.processes.push_back(read_process(out / "trace.json"));
+  for (int rank = 1; fs::exists(out / fmt::format("rank{}", rank) / "trace.json"); ++rank)
+    result.processes.push_back(read_process(out / fmt::format("rank{}", rank) / "trace.json"));
+  result.frame_ms = result.processes.front().frame_ms;
   const nlohmann::json stats = nlohmann::json::parse(std::ifstream(out / "stats.json"));
   int steady = 0;
   for (const auto& frame : stats["frames"]) {
@@ -123,10 +172,12 @@ Run run(const std::string& launcher, const std::string& pipeline, const std::str
     ++steady;
     for (const auto& [name, node] : frame["nodes"].items()) {
       result.node_ms[name] += node["ms"].get<double>();
+      result.node_cpu_ms[name] += node.value("cpu_ms", 0.0);
       result.band[name] = result.band[name] || (node.contains("counters") && node["counters"].contains("band_rows"));
     }
   }
   for (auto& [name, ms] : result.node_ms) ms /= std::max(1, steady);
+  for (auto& [name, ms] : result.node_cpu_ms) ms /= std::max(1, steady);
   if (fs::exists(out / "distributed.json")) {
     const nlohmann::json distributed = nlohmann::json::parse(std::ifstream(out / "distributed.json"));
     result.bytes_sent_per_frame = distributed["bytes_sent"].get<double>() / frames;
@@ -187,6 +238,8 @@ int main(int argc, char** argv) {
   // Per node: a + b P from R and 2R; a cost that grew faster than the pixels is taken as
   // proportional at the 2R rate (the nearer one to 1280x720).
   double rest_a = 0, rest_b = 0, band_a = 0, band_b = 0, rest_at_r = 0, band_at_r = 0;
+  // CPU time per frame in the band nodes and the rest: of the 1 process, of process 0 of 2.
+  double band_cpu_one = 0, rest_cpu_one = 0, band_cpu_two = 0, rest_cpu_two = 0;
   int band_nodes = 0;
   std::vector<std::pair<double, std::string>> repeated_at_hd;  // ms at 1280x720, node
   for (const auto& [name, ms1] : one.node_ms) {
@@ -198,6 +251,10 @@ int main(int argc, char** argv) {
     (band ? band_a : rest_a) += a;
     (band ? band_b : rest_b) += b;
     (band ? band_at_r : rest_at_r) += ms1;
+    const double cpu1 = one.node_cpu_ms.count(name) ? one.node_cpu_ms.at(name) : 0;
+    const double cpu_two = two_cost.node_cpu_ms.count(name) ? two_cost.node_cpu_ms.at(name) : 0;
+    (band ? band_cpu_one : rest_cpu_one) += cpu1;
+    (band ? band_cpu_two : rest_cpu_two) += cpu_two;
     band_nodes += band ? 1 : 0;
     if (!band) repeated_at_hd.emplace_back(a + b * 1280.0 * 720.0, name);
   }
@@ -228,13 +285,51 @@ int main(int argc, char** argv) {
   fmt::print("  allgather of {} bytes in halves: {:.1f} us; latency alpha {:.1f} us, bandwidth beta {:.2f} GB/s\n\n",
              image_bytes, large * 1e6, alpha * 1e6, beta / 1e9);
 
+  // Where each process's frame went. With one worker a process runs a node, or waits for the
+  // other processes' rows; a node's wall time beyond its CPU time is time another program
+  // had the core.
+  fmt::print("per process, per frame: time in nodes, their CPU time (the share of a core it had), waiting on the others\n");
+  double lowest_share = 1;
+  const auto processes = [&](const std::string& name, const Run& r) {
+    for (std::size_t p = 0; p < r.processes.size(); ++p) {
+      const Process& process = r.processes[p];
+      fmt::print("  {:<28} {:>2}: {:6.1f} ms in nodes, CPU {:6.1f} ms ({:3.0f} % of a core), waiting {:5.1f} ms\n",
+                 p == 0 ? name : "", p, process.node_ms, process.node_cpu_ms, 100 * process.core_share(),
+                 process.idle_ms);
+      lowest_share = std::min(lowest_share, process.core_share());
+    }
+  };
+  processes("1 process", one);
+  processes("2 processes, equal bands", two_equal);
+  processes("2 processes, bands by cost", two_cost);
+  fmt::print("  process 0 of 2 (bands by cost) against the 1 process, CPU ms per frame: band nodes {:.1f} against "
+             "{:.1f} / 2 = {:.1f};\n  the repeated nodes {:.1f} against {:.1f}\n\n",
+             band_cpu_two, band_cpu_one, band_cpu_one / 2, rest_cpu_two, rest_cpu_one);
+
+  // CPU time does not depend on what else runs on the machine, so this part of the check
+  // holds on a loaded one too: what the model divides and what it repeats, per process.
+  double measured_cpu_two = 0;
+  for (const Process& process : two_cost.processes) measured_cpu_two += process.node_cpu_ms;
+  measured_cpu_two /= std::max<std::size_t>(1, two_cost.processes.size());
+  const double predicted_cpu_two = rest_cpu_one + band_cpu_one / 2;
+  fmt::print("model check of the work at {}: CPU per process of 2, {:.1f} ms predicted (the 1 process's repeated "
+             "nodes + band nodes / 2) vs {:.1f} measured (mean of the processes, bands by cost): {:+.1f} %\n",
+             r1, predicted_cpu_two, measured_cpu_two, 100 * (predicted_cpu_two - measured_cpu_two) / measured_cpu_two);
+
   const double predicted_two = model_at_r(2);
   fmt::print("model check at {}: 1 process {:.1f} ms predicted vs {:.1f} measured; 2 processes {:.1f} ms predicted vs "
              "{:.1f} measured (bands by cost): {:+.1f} %\n",
              r1, model_at_r(1), one.frame_ms, predicted_two, two_cost.frame_ms,
              100 * (predicted_two - two_cost.frame_ms) / two_cost.frame_ms);
-  fmt::print("(the model assumes each process has a core to itself: under a load average above the core count the\n"
-             " processes share the cores with others and 2 cannot run twice as fast as 1)\n\n");
+  if (lowest_share < 0.9) {
+    fmt::print("NOT A QUIET-MACHINE FIGURE: a process had only {:.0f} % of a core while it ran nodes; the model assumes\n"
+               "each process has a core to itself. Note that with the kernel's autogroup scheduling (on here: {})\n"
+               "the cores go in equal shares to the sessions with work, not to processes, so while a program in\n"
+               "another session is busy, 2 processes of this one share what 1 would get and cannot be faster.\n\n",
+               100 * lowest_share, autogroup_scheduling());
+  } else {
+    fmt::print("(every process had a core to itself, {:.0f} % at least, as the model assumes)\n\n", 100 * lowest_share);
+  }
 
   const double hd = 1280.0 * 720.0;
   fmt::print("model at 1280x720 (links like this machine's; one process per machine, 1 thread)\n");
