@@ -4,11 +4,13 @@
 // equal luma PSNR) over quantiser_scale_code 2..31 (quantiser_scale 4..62), the same GOP
 // (N=12, M=3, open), B-pictures and qscale for both (issue 5, acceptance).
 //
-//   codec_rendered_bench [frames=300] [size=512] [cache=/tmp/r2m-codec-bench] [scenes=cornell-box,sponza] [ours]
+//   codec_rendered_bench [frames=300] [size=512] [cache=/tmp/r2m-codec-bench] [scenes=cornell-box,sponza] [ours|types|rate|hash]
 //
 // "ours" runs only r2m_codec at qscale 8 and 32, best of three (for profiling); "types" prints
 // both encoders' bits and PSNR per picture type at qscale 4, 16 and 46; "rate" only the
-// curves, speed ratio and BD-rate of r2m_codec without luma DCT output against FFmpeg's EPZS.
+// curves, speed ratio and BD-rate of r2m_codec without luma DCT output against FFmpeg's EPZS;
+// "hash" a hash of r2m_codec's streams and published luma DCTs at qscale 4, 16 and 62, which a
+// speed-up claimed bit-exact must leave unchanged.
 //
 // The sequences are rendered once through the project's own nodes and executor (scene_source,
 // accel_update, eye_rays, direct_light, tonemap; all threads) and cached under `cache`: the
@@ -231,6 +233,38 @@ Frames load_frames(const fs::path& directory, int count, int size) {
   return frames;
 }
 
+// FNV-1a over the coded bytes and the published coefficients, in coded order.
+struct StreamHash {
+  std::uint64_t value = 1469598103934665603ull;
+  void add(const void* data, std::size_t size) {
+    const auto* bytes = static_cast<const std::uint8_t*>(data);
+    for (std::size_t i = 0; i < size; ++i) value = (value ^ bytes[i]) * 1099511628211ull;
+  }
+};
+
+void print_stream_hashes(const Frames& frames, const MotionOf& motion_of) {
+  for (int qscale : {4, 16, 62}) {
+    codec::EncoderSettings settings = recording_settings(frames[0]->width, frames[0]->height);
+    settings.qscale = qscale;
+    settings.publish_luma_dct = true;
+    codec::MpegEncoder encoder(settings);
+    StreamHash stream, dct;
+    auto take = [&](const codec::PushResult& result) {
+      for (const auto& picture : result.pictures) stream.add(picture.bytes.data(), picture.bytes.size());
+      stream.add(result.end_of_sequence.data(), result.end_of_sequence.size());
+      if (result.luma_dct) {
+        dct.add(result.luma_dct->original.data(), result.luma_dct->original.size() * sizeof(float));
+        dct.add(result.luma_dct->dequantized.data(), result.luma_dct->dequantized.size() * sizeof(float));
+      }
+    };
+    for (std::size_t i = 0; i < frames.size(); ++i)
+      take(encoder.push(static_cast<int>(i), frames[i], motion_of(static_cast<int>(i))));
+    take(encoder.flush());
+    std::printf("  qscale %2d: stream %016llx, luma DCT %016llx\n", qscale, static_cast<unsigned long long>(stream.value),
+                static_cast<unsigned long long>(dct.value));
+  }
+}
+
 bool asset_present(const std::string& name) {
   const char* assets = std::getenv("R2M_ASSETS");
   return assets && fs::exists(fs::path(assets) / name);
@@ -246,6 +280,7 @@ int main(int argc, char** argv) {
   const bool only_ours = argc > 5 && std::string(argv[5]) == "ours";
   const bool only_types = argc > 5 && std::string(argv[5]) == "types";
   const bool only_rate = argc > 5 && std::string(argv[5]) == "rate";
+  const bool only_hash = argc > 5 && std::string(argv[5]) == "hash";
   const char* assets = std::getenv("R2M_ASSETS");
   if ((assets == nullptr || *assets == '\0') && fs::exists(source_dir().parent_path() / "shared" / "scenes"))
     setenv("R2M_ASSETS", (source_dir().parent_path() / "shared" / "scenes").c_str(), 1);
@@ -278,6 +313,11 @@ int main(int argc, char** argv) {
     const MotionOf motion_of = [&](int frame) { return std::make_shared<CachedMotion>(directory, frame); };
 
     tbb::global_control one_thread(tbb::global_control::max_allowed_parallelism, 1);
+    if (only_hash) {
+      std::printf("== %s ==\n", scene.name.c_str());
+      print_stream_hashes(frames, motion_of);
+      continue;
+    }
     // Warm-up: first-touch page faults would otherwise count against the first run.
     const Frames head(frames.begin(), frames.begin() + std::min(frame_count, 13));
     run_ours(head, motion_of, 8, 5, true);
