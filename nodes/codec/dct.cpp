@@ -265,6 +265,70 @@ void forward_dct(const std::int16_t* samples, float* out) {
   separable_forward(in, out);
 }
 
+#if defined(__AVX512F__) && defined(__FMA__)
+// GCC 12's AVX-512 intrinsics start from _mm512_undefined_*(), which -Wuninitialized reports
+// wherever they are inlined; the values are fully overwritten.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+namespace {
+
+// Transposes the 8x8 float block in each 256-bit half of r[0..7] (two blocks side by side).
+inline void transpose_block_pairs(__m512* r) {
+  __m512 t[8], u[8];
+  for (int i = 0; i < 4; ++i) {
+    t[2 * i] = _mm512_unpacklo_ps(r[2 * i], r[2 * i + 1]);
+    t[2 * i + 1] = _mm512_unpackhi_ps(r[2 * i], r[2 * i + 1]);
+  }
+  for (int i = 0; i < 2; ++i) {
+    u[4 * i + 0] = _mm512_shuffle_ps(t[4 * i], t[4 * i + 2], 0x44);
+    u[4 * i + 1] = _mm512_shuffle_ps(t[4 * i], t[4 * i + 2], 0xEE);
+    u[4 * i + 2] = _mm512_shuffle_ps(t[4 * i + 1], t[4 * i + 3], 0x44);
+    u[4 * i + 3] = _mm512_shuffle_ps(t[4 * i + 1], t[4 * i + 3], 0xEE);
+  }
+  // 128-bit lanes: low halves of a and b (rows 0..3), then high halves (rows 4..7), per block.
+  const __m512i low = _mm512_setr_epi32(0, 1, 2, 3, 16, 17, 18, 19, 8, 9, 10, 11, 24, 25, 26, 27);
+  const __m512i high = _mm512_setr_epi32(4, 5, 6, 7, 20, 21, 22, 23, 12, 13, 14, 15, 28, 29, 30, 31);
+  for (int i = 0; i < 4; ++i) {
+    r[i] = _mm512_permutex2var_ps(u[i], low, u[4 + i]);
+    r[4 + i] = _mm512_permutex2var_ps(u[i], high, u[4 + i]);
+  }
+}
+
+}  // namespace
+
+// separable_forward's arithmetic on 16 lanes. Its first pass broadcasts samples, which two
+// blocks in one register would need per-half; computed on the transposed block instead, each
+// lane forms the same products in the same order (x = 0..7, a multiply then fused adds), so
+// both blocks come out bit for bit as forward_dct's.
+void forward_dct_pair(const std::uint8_t* samples, int stride, float* left, float* right) {
+  __m512 columns[8];
+  for (int y = 0; y < 8; ++y)
+    columns[y] = _mm512_cvtepi32_ps(
+        _mm512_cvtepu8_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(samples + y * stride))));
+  transpose_block_pairs(columns);  // columns[x]: sample x of rows 0..7, per block
+  __m512 rows[8];
+  for (int u = 0; u < 8; ++u) {
+    __m512 sum = _mm512_mul_ps(_mm512_set1_ps(kBasis.single[u][0]), columns[0]);
+    for (int x = 1; x < 8; ++x) sum = _mm512_fmadd_ps(_mm512_set1_ps(kBasis.single[u][x]), columns[x], sum);
+    rows[u] = sum;
+  }
+  transpose_block_pairs(rows);  // rows[y]: the first pass's row y (lanes u), per block
+  for (int v = 0; v < 8; ++v) {
+    __m512 sum = _mm512_mul_ps(_mm512_set1_ps(kBasis.single[v][0]), rows[0]);
+    for (int y = 1; y < 8; ++y) sum = _mm512_fmadd_ps(_mm512_set1_ps(kBasis.single[v][y]), rows[y], sum);
+    _mm256_storeu_ps(left + v * 8, _mm512_castps512_ps256(sum));
+    _mm256_storeu_ps(right + v * 8, _mm512_extractf32x8_ps(sum, 1));
+  }
+}
+#pragma GCC diagnostic pop
+#else
+void forward_dct_pair(const std::uint8_t* samples, int stride, float* left, float* right) {
+  forward_dct(samples, stride, left);
+  forward_dct(samples + 8, stride, right);
+}
+#endif
+
 void reference_integer_inverse_dct(std::int16_t* block) {
   int out[8][8];
   idct_two_passes(block, out);

@@ -11,6 +11,9 @@ namespace r2m::codec {
 // samples: 8x8 row-major with `stride`; out: 64 coefficients in natural order (v * 8 + u).
 void forward_dct(const std::uint8_t* samples, int stride, float* out);
 void forward_dct(const std::int16_t* samples, float* out);  // residuals, contiguous 8x8
+// The two horizontally adjacent blocks at `samples` (16x8), each exactly as forward_dct
+// transforms it, at once: the whole-frame transform the perceptual model is published.
+void forward_dct_pair(const std::uint8_t* samples, int stride, float* left, float* right);
 
 // In place: coefficients in, spatial values out (unclipped).
 void inverse_dct(std::int16_t* block);

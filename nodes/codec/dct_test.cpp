@@ -112,6 +112,26 @@ TEST(Dct, ForwardMatchesDoublePrecisionReference) {
   }
 }
 
+TEST(Dct, PairIsTwoSingleTransformsBitForBit) {
+  std::mt19937 random(11);
+  std::uniform_int_distribution<int> sample(0, 255);
+  constexpr int kStride = 40;  // not 16: the pair reads rows of a wider plane
+  for (int n = 0; n < 200; ++n) {
+    std::uint8_t pixels[8 * kStride];
+    // Smooth, noisy and saturated blocks: the sums differ in magnitude and rounding.
+    for (int i = 0; i < 8 * kStride; ++i)
+      pixels[i] = static_cast<std::uint8_t>(n % 3 == 0 ? sample(random) : n % 3 == 1 ? (i % kStride) * 6 + n : 255);
+    alignas(32) float left[64], right[64], expected_left[64], expected_right[64];
+    forward_dct_pair(pixels + 3, kStride, left, right);
+    forward_dct(pixels + 3, kStride, expected_left);
+    forward_dct(pixels + 11, kStride, expected_right);
+    for (int i = 0; i < 64; ++i) {
+      ASSERT_EQ(left[i], expected_left[i]) << "block " << n << " coefficient " << i;
+      ASSERT_EQ(right[i], expected_right[i]) << "block " << n << " coefficient " << i;
+    }
+  }
+}
+
 TEST(Dct, PutAndAddAreTheClippedInverse) {
   std::mt19937 random(11);
   std::uniform_int_distribution<int> coefficient(-300, 300);

@@ -452,11 +452,15 @@ struct MpegEncoder::Impl {
     const QuantiserSetup setup = quantiser_setup(quantiser_scale);
     // Rows of blocks are independent; each writes only its own slots (deterministic). Each
     // block is transformed and requantised while it is in the cache.
+    // blocks_x is even (whole macroblocks): the blocks go in horizontal pairs.
     tbb::parallel_for(0, coded_height / 8, [&](int by) {
-      for (int bx = 0; bx < blocks_x; ++bx) {
+      for (int bx = 0; bx < blocks_x; bx += 2) {
         const std::size_t offset = (static_cast<std::size_t>(by) * blocks_x + bx) * 64;
-        forward_dct(frame.y.at(bx * 8, by * 8), frame.y.width, dct->original.data() + offset);
-        requantise_block(dct->original.data() + offset, setup, dct->dequantized.data() + offset);
+        float* original = dct->original.data() + offset;
+        float* dequantized = dct->dequantized.data() + offset;
+        forward_dct_pair(frame.y.at(bx * 8, by * 8), frame.y.width, original, original + 64);
+        requantise_block(original, setup, dequantized);
+        requantise_block(original + 64, setup, dequantized + 64);
       }
     });
     return dct;
@@ -464,17 +468,7 @@ struct MpegEncoder::Impl {
 
   // c~ of one block: the intra levels at setup's scale, reconstructed as the decoder does.
   void requantise_block(const float* original, const QuantiserSetup& setup, float* dequantized) const {
-    alignas(32) std::int16_t levels[64];
-    alignas(32) std::int16_t reconstructed[64];
-    quantise_intra(original, intra_matrix, intra_steps[setup.quantiser_scale], setup, levels);
-    dequantise_intra(levels, intra_matrix, setup, reconstructed);
-#if defined(__AVX2__)
-    for (int i = 0; i < 64; i += 8)
-      _mm256_storeu_ps(dequantized + i, _mm256_cvtepi32_ps(_mm256_cvtepi16_epi32(
-                                            _mm_load_si128(reinterpret_cast<const __m128i*>(reconstructed + i)))));
-#else
-    for (int i = 0; i < 64; ++i) dequantized[i] = reconstructed[i];
-#endif
+    requantise_intra(original, intra_matrix, intra_steps[setup.quantiser_scale], setup, dequantized);
   }
 
   // c~ of every block at its macroblock's scale.

@@ -55,6 +55,11 @@ void dequantise_intra(const std::int16_t* levels, const QuantiserMatrix& matrix,
 void dequantise_non_intra(const std::int16_t* levels, const QuantiserMatrix& matrix, const QuantiserSetup& setup,
                           std::int16_t* coefficients);
 
+// dequantise_intra(quantise_intra(coefficients)) as floats, in one pass: the requantised
+// original the perceptual model is published for every block of every frame.
+void requantise_intra(const float* coefficients, const QuantiserMatrix& matrix, const QuantiserSteps& steps,
+                      const QuantiserSetup& setup, float* dequantized);
+
 // Scalar versions of the four above, the reference the vectorised ones are tested against.
 void reference_quantise_intra(const float* coefficients, const QuantiserMatrix& matrix, const QuantiserSteps& steps,
                               const QuantiserSetup& setup, std::int16_t* levels);

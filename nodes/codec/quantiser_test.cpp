@@ -118,6 +118,16 @@ TEST(Quantiser, VectorisedVersionsMatchTheScalarReference) {
         dequantise_non_intra(fast, matrix, setup, fast_out);
         reference_dequantise_non_intra(slow, matrix, setup, slow_out);
         ASSERT_TRUE(std::equal(fast_out, fast_out + 64, slow_out));
+
+        // The fused intra requantisation, at every DC precision (and through the saturation
+        // repair for the large blocks).
+        QuantiserSetup dc_setup = setup;
+        if (standard == VideoStandard::mpeg2) dc_setup.intra_dc_precision_bits = 8 + n % 3;
+        reference_quantise_intra(coefficients, matrix, steps, dc_setup, slow);
+        reference_dequantise_intra(slow, matrix, dc_setup, slow_out);
+        float fused[64];
+        requantise_intra(coefficients, matrix, steps, dc_setup, fused);
+        for (int i = 0; i < 64; ++i) ASSERT_EQ(fused[i], static_cast<float>(slow_out[i])) << "coefficient " << i;
       }
     }
 }
