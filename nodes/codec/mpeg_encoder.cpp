@@ -1051,18 +1051,26 @@ const CoefficientCodes& coefficient_codes() {
 }
 
 // The rate-distortion quantiser's view of the same tables: bits of (run, |level|) with the
-// sign, per table, for every run a block can have; 0 where only an escape codes it.
+// sign, for every run a block can have, the escape's length where only an escape codes it,
+// and the first coefficient's short code of (0, 1) in its own table: one load per lookup,
+// no branch, in trim_levels' loop. Per table, standard (escape length) and "first coded".
 struct CoefficientBits {
   static constexpr int kRuns = 64, kLevels = CoefficientCodes::kLevels;
-  std::array<std::array<std::uint8_t, kRuns * kLevels>, 2> bits{};
+  using Table = std::array<std::uint8_t, kRuns * kLevels>;
+  std::array<std::array<std::array<Table, 2>, 2>, 2> bits{};  // [table][mpeg1][first_coded]
   CoefficientBits() {
     const CoefficientCodes& codes = coefficient_codes();
     for (int table = 0; table < 2; ++table)
-      for (int run = 0; run < CoefficientCodes::kRuns; ++run)
-        for (int level = 1; level < kLevels; ++level) {
-          const VlcCode code = codes.find(table == 0 ? CoefficientTable::zero : CoefficientTable::one, run, level);
-          bits[table][run * kLevels + level] = static_cast<std::uint8_t>(code.length == 0 ? 0 : code.length + 1);
-        }
+      for (int mpeg1 = 0; mpeg1 < 2; ++mpeg1)
+        for (int first = 0; first < 2; ++first)
+          for (int run = 0; run < kRuns; ++run)
+            for (int level = 1; level < kLevels; ++level) {
+              const VlcCode code = codes.find(table == 0 ? CoefficientTable::zero : CoefficientTable::one, run, level);
+              // Escapes: MPEG-2's 24 bits; MPEG-1's 20 (|level| <= 127, all of this table).
+              int length = code.length == 0 ? (mpeg1 ? 20 : 24) : code.length + 1;
+              if (first && run == 0 && level == 1) length = 2;
+              bits[table][mpeg1][first][run * kLevels + level] = static_cast<std::uint8_t>(length);
+            }
   }
 };
 const CoefficientBits& coefficient_bit_counts() {
@@ -1508,11 +1516,9 @@ class PictureCoder {
   }
 
   int coefficient_bits(CoefficientTable table, int run, int magnitude, bool first_coded) const {
-    if (first_coded && run == 0 && magnitude == 1) return 2;
-    if (magnitude < CoefficientBits::kLevels) {
-      const int bits = coefficient_bits_.bits[table == CoefficientTable::zero ? 0 : 1][run * CoefficientBits::kLevels + magnitude];
-      if (bits != 0) return bits;
-    }
+    if (magnitude < CoefficientBits::kLevels)
+      return coefficient_bits_.bits[table == CoefficientTable::zero ? 0 : 1][c_.mpeg1 ? 1 : 0][first_coded ? 1 : 0]
+                                   [run * CoefficientBits::kLevels + magnitude];
     if (!c_.mpeg1) return 24;
     return magnitude <= 127 ? 20 : 28;
   }
