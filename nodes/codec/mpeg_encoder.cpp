@@ -1234,12 +1234,6 @@ class PictureCoder {
     high.y = std::min(2 * (c_.macroblocks_y * 16 - 16 - mb_y * 16), range_y - 1);
   }
 
-  MotionVector clamp_vector(const MotionVector& v, int mb_x, int mb_y) const {
-    MotionVector low, high;
-    vector_bounds(mb_x, mb_y, low, high);
-    return {std::clamp(v.x, low.x, high.x), std::clamp(v.y, low.y, high.y)};
-  }
-
   int luma_sad(const Frame& reference, int mb_x, int mb_y, const MotionVector& v) {
     const std::uint8_t* original = source_.y.at(mb_x * 16, mb_y * 16);
     const std::uint8_t* position = reference.y.at(mb_x * 16 + (v.x >> 1), mb_y * 16 + (v.y >> 1));
@@ -1249,21 +1243,27 @@ class PictureCoder {
   // Best vector toward one reference among the renderer-derived candidates.
   MotionVector best_vector(const Frame& reference, const camera::MotionField* field, int mb_x, int mb_y,
                            bool backward, int& best_cost) {
+    // One macroblock's bounds for all its candidates and probes.
+    MotionVector low, high;
+    vector_bounds(mb_x, mb_y, low, high);
+    auto clamped = [&](const MotionVector& v) {
+      return MotionVector{std::clamp(v.x, low.x, high.x), std::clamp(v.y, low.y, high.y)};
+    };
     CandidateList candidates;
     if (field != nullptr) {
       const FieldSummary summary = summarise_field(*field, mb_x, mb_y);
       if (summary.any) {
-        candidates.add(clamp_vector(summary.dominant, mb_x, mb_y));
-        candidates.add(clamp_vector(summary.median, mb_x, mb_y));
-        candidates.add(clamp_vector(summary.mean, mb_x, mb_y));
+        candidates.add(clamped(summary.dominant));
+        candidates.add(clamped(summary.median));
+        candidates.add(clamped(summary.mean));
       }
     }
     candidates.add({0, 0});
     auto neighbour = [&](int x, int y) {
       if (x < 0 || y < 0 || x >= c_.macroblocks_x) return;
       const MacroblockChoice& other = choices_[index(x, y)];
-      if (!backward && uses_forward(other.mode)) candidates.add(clamp_vector(other.forward, mb_x, mb_y));
-      if (backward && uses_backward(other.mode)) candidates.add(clamp_vector(other.backward, mb_x, mb_y));
+      if (!backward && uses_forward(other.mode)) candidates.add(clamped(other.forward));
+      if (backward && uses_backward(other.mode)) candidates.add(clamped(other.backward));
     };
     neighbour(mb_x - 1, mb_y);
     neighbour(mb_x, mb_y - 1);
@@ -1292,7 +1292,7 @@ class PictureCoder {
         int axis_best = centre_cost;
         for (int direction : {-1, 1}) {
           const MotionVector probe =
-              clamp_vector({centre.x + (axis == 0 ? direction : 0), centre.y + (axis == 1 ? direction : 0)}, mb_x, mb_y);
+              clamped({centre.x + (axis == 0 ? direction : 0), centre.y + (axis == 1 ? direction : 0)});
           if (probe == centre) continue;
           const int cost = cost_of(probe);
           if (cost < axis_best) {
@@ -1306,7 +1306,7 @@ class PictureCoder {
         }
       }
       if (step[0] != 0 && step[1] != 0) {
-        const MotionVector probe = clamp_vector({centre.x + step[0], centre.y + step[1]}, mb_x, mb_y);
+        const MotionVector probe = clamped({centre.x + step[0], centre.y + step[1]});
         const int cost = cost_of(probe);
         if (cost < best_cost) {
           best_cost = cost;
