@@ -1688,25 +1688,30 @@ class PictureCoder {
       } else {
         predict_macroblock(choice, mb_x, mb_y, prediction);
         if (!minimal_) {
+          // The tests on the sum of absolute residuals come first: most blocks of a
+          // well-predicted macroblock stop there, before their residual is formed.
+          int activities[6];
+          block_activities(mb_x, mb_y, prediction, activities);
           for (int block = 0; block < 6; ++block) {
-            const std::uint8_t* original;
-            int stride;
-            const std::uint8_t* predicted;
-            int predicted_stride;
-            block_pointers(block, mb_x, mb_y, prediction, original, stride, predicted, predicted_stride);
-            const int activity = residual_8x8(original, stride, predicted, predicted_stride, residual);
+            const int activity = activities[block];
             // |F(u,v)| <= sum|r| / 4 for the orthonormal basis: below the smallest step
             // every level is zero, so the transform can be skipped exactly.
             const QuantiserSteps& steps = (*c_.non_intra_steps)[quantiser_scale];
             if (activity * 0.25f < steps.smallest_step * (1.0f - setup.non_intra_rounding)) continue;
-            // A coded block costs at least 4 bits (one coefficient, end_of_block) and can save
-            // no more than its energy (Parseval): below 4 lambda it would be dropped anyway.
-            if (static_cast<float>(residual_energy(residual)) < 4.0f * lambda) continue;
             // Nor is a block of small residual worth its transform: below 10 qscale (sum of
             // absolute residuals) it is left to the prediction, as FFmpeg's mpeg2video does.
             // (15 qscale measured 3-8 % faster on the rendered sequences, BD-rate within
             // 0.4 %, but starved CBR at low qscale: BitrateScheduleIsFollowed.)
             if (activity < kTransformSkipActivity * quantiser_scale) continue;
+            const std::uint8_t* original;
+            int stride;
+            const std::uint8_t* predicted;
+            int predicted_stride;
+            block_pointers(block, mb_x, mb_y, prediction, original, stride, predicted, predicted_stride);
+            residual_8x8(original, stride, predicted, predicted_stride, residual);
+            // A coded block costs at least 4 bits (one coefficient, end_of_block) and can save
+            // no more than its energy (Parseval): below 4 lambda it would be dropped anyway.
+            if (static_cast<float>(residual_energy(residual)) < 4.0f * lambda) continue;
             forward_dct(residual, coefficients);
             if (!quantise_non_intra(coefficients, *c_.non_intra_matrix, steps, setup, levels[block])) continue;
             const BlockCost cost = trim_levels(coefficients, levels[block], *c_.non_intra_matrix, quantiser_scale, lambda);
@@ -1802,6 +1807,36 @@ class PictureCoder {
     setup.quantiser_scale = quantiser_scale;
     setup.intra_dc_precision_bits = c_.settings->intra_dc_precision_bits;
     return setup;
+  }
+
+  // Sum of |original - prediction| of each of the macroblock's six blocks (residual_8x8's
+  // return value, without forming the residual): psadbw over a 16-sample luma row yields the
+  // left and the right block's row sums at once.
+  void block_activities(int mb_x, int mb_y, const std::uint8_t* prediction, int (&activities)[6]) const {
+    const std::uint8_t* luma = source_.y.at(mb_x * 16, mb_y * 16);
+    const int stride = source_.y.width;
+    for (int half = 0; half < 2; ++half) {
+      __m128i sums = _mm_setzero_si128();
+      for (int y = 8 * half; y < 8 * half + 8; ++y)
+        sums = _mm_add_epi64(sums, _mm_sad_epu8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(luma + y * stride)),
+                                                _mm_load_si128(reinterpret_cast<const __m128i*>(prediction + y * 16))));
+      activities[2 * half] = _mm_cvtsi128_si32(sums);
+      activities[2 * half + 1] = _mm_extract_epi16(sums, 4);
+    }
+    for (int component = 0; component < 2; ++component) {
+      const Plane& plane = component == 0 ? source_.cb : source_.cr;
+      const std::uint8_t* chroma = plane.at(mb_x * 8, mb_y * 8);
+      const std::uint8_t* predicted = prediction + 256 + 64 * component;
+      __m128i sums = _mm_setzero_si128();
+      for (int y = 0; y < 8; y += 2) {
+        // Two 8-sample rows per register.
+        const __m128i original =
+            _mm_unpacklo_epi64(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(chroma + y * plane.width)),
+                               _mm_loadl_epi64(reinterpret_cast<const __m128i*>(chroma + (y + 1) * plane.width)));
+        sums = _mm_add_epi64(sums, _mm_sad_epu8(original, _mm_load_si128(reinterpret_cast<const __m128i*>(predicted + y * 8))));
+      }
+      activities[4 + component] = _mm_cvtsi128_si32(sums) + _mm_extract_epi16(sums, 4);
+    }
   }
 
   void block_pointers(int block, int mb_x, int mb_y, std::uint8_t* prediction, const std::uint8_t*& original,
