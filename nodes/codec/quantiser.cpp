@@ -375,27 +375,32 @@ void requantise_intra_in_steps(const float* coefficients, const QuantiserMatrix&
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 // quantise_lanes' and dequantise_lanes<true>'s lane formulas, 16 lanes at a time, with the
 // levels kept in registers. Blocks whose levels could leave the decoder's range (the repair in
-// keep_reconstruction_in_range) take the two-step path.
+// keep_reconstruction_in_range) take the two-step path; the others need no saturation either.
 void requantise_intra(const float* coefficients, const QuantiserMatrix& matrix, const QuantiserSteps& steps,
                       const QuantiserSetup& setup, float* dequantized) {
   const __m512 sign_mask = _mm512_set1_ps(-0.0f);
   const __m512 rounding = _mm512_set1_ps(setup.intra_rounding);
   const __m512 limit = _mm512_set1_ps(static_cast<float>(max_level(setup.standard)));
-  const __m512i scale = _mm512_set1_epi32(setup.quantiser_scale);
+  const int quantiser_scale = setup.quantiser_scale;
+  const __m512i scale = _mm512_set1_epi32(quantiser_scale);
   const bool mpeg1 = setup.standard == VideoStandard::mpeg1;
-  __m512i largest = _mm512_setzero_si512();
+  // keep_reconstruction_in_range repairs when max(|level| W) qs / 16 + 255 qs / 32 > 2047,
+  // that is when some |level| W qs >= 16 (2048 - 255 qs / 32).
+  const __m512i repair_from = _mm512_set1_epi32(16 * (kSaturationMax + 1 - 255 * quantiser_scale / 32));
+  __mmask16 needs_repair = 0;
   __m512i values[4];
-  __m512i sum = _mm512_setzero_si512();
+  __m512i parity = _mm512_setzero_si512();
   for (int chunk = 0; chunk < 4; ++chunk) {
     const __m512 c = _mm512_loadu_ps(coefficients + 16 * chunk);
-    // Multiply then add, unfused, exactly as quantise_lanes rounds.
+    // The same multiply and add as quantise_lanes (the compiler contracts both alike).
     const __m512 scaled = _mm512_mul_ps(_mm512_andnot_ps(sign_mask, c), _mm512_load_ps(steps.reciprocal.data() + 16 * chunk));
     __m512i level = _mm512_cvttps_epi32(_mm512_min_ps(_mm512_add_ps(scaled, rounding), limit));
     if (chunk == 0) level = _mm512_mask_mov_epi32(level, 1, _mm512_setzero_si512());  // DC below
     const __m512i weights =
         _mm512_cvtepu8_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(matrix.data() + 16 * chunk)));
-    largest = _mm512_max_epi32(largest, _mm512_mullo_epi32(level, weights));
-    __m512i value = _mm512_srai_epi32(_mm512_mullo_epi32(level, _mm512_mullo_epi32(weights, scale)), 4);
+    const __m512i product = _mm512_mullo_epi32(level, _mm512_mullo_epi32(weights, scale));
+    needs_repair |= _mm512_cmpge_epi32_mask(product, repair_from);
+    __m512i value = _mm512_srai_epi32(product, 4);
     if (mpeg1) {
       const __m512i one = _mm512_set1_epi32(1);
       value = _mm512_maskz_mov_epi32(_mm512_test_epi32_mask(value, value),
@@ -404,12 +409,10 @@ void requantise_intra(const float* coefficients, const QuantiserMatrix& matrix, 
     // The sign of the coefficient (sign_epi32 of its bits in quantise_lanes; a zero level stays zero).
     const __mmask16 negative = _mm512_movepi32_mask(_mm512_castps_si512(c));
     value = _mm512_mask_sub_epi32(value, negative, _mm512_setzero_si512(), value);
-    value = _mm512_min_epi32(_mm512_max_epi32(value, _mm512_set1_epi32(kSaturationMin)), _mm512_set1_epi32(kSaturationMax));
     values[chunk] = value;
-    sum = _mm512_add_epi32(sum, value);
+    parity = _mm512_xor_si512(parity, value);  // the sum's parity is that of its terms' low bits
   }
-  const int worst = _mm512_reduce_max_epi32(largest);
-  if (worst * setup.quantiser_scale / 16 + 255 * setup.quantiser_scale / 32 > kSaturationMax) {
+  if (needs_repair != 0) {
     requantise_intra_in_steps(coefficients, matrix, steps, setup, dequantized);
     return;
   }
@@ -417,8 +420,8 @@ void requantise_intra(const float* coefficients, const QuantiserMatrix& matrix, 
   const int dc_max = (1 << setup.intra_dc_precision_bits) - 1;
   const int dc = std::clamp(static_cast<int>(std::floor(coefficients[0] / dc_multiplier + 0.5f)), 0, dc_max) * dc_multiplier;
   values[0] = _mm512_mask_mov_epi32(values[0], 1, _mm512_set1_epi32(dc));
-  const int total = _mm512_reduce_add_epi32(sum) + dc;
-  if (!mpeg1 && (total & 1) == 0) values[3] = _mm512_mask_xor_epi32(values[3], 1 << 15, values[3], _mm512_set1_epi32(1));
+  const int odd_terms = __builtin_popcount(_mm512_test_epi32_mask(parity, _mm512_set1_epi32(1))) + dc;
+  if (!mpeg1 && (odd_terms & 1) == 0) values[3] = _mm512_mask_xor_epi32(values[3], 1 << 15, values[3], _mm512_set1_epi32(1));
   for (int chunk = 0; chunk < 4; ++chunk) _mm512_storeu_ps(dequantized + 16 * chunk, _mm512_cvtepi32_ps(values[chunk]));
 }
 #pragma GCC diagnostic pop
