@@ -801,11 +801,12 @@ FieldSummary summarise_field(const camera::MotionField& field, int mb_x, int mb_
 #else
   const bool whole_rows = false;
 #endif
-  // Every fourth row: the renderer's vectors are smooth at that scale. Every other row gave
-  // the same candidates (bits to 0.01 %) as every row on the rendered Cornell box, Sponza and
-  // Sibenik sequences (codec_rendered_bench), every fourth and every eighth row the same
-  // BD-rate to 0.1 %, for a quarter of the reading and counting.
-  constexpr int kRowStep = 4;
+  // Rows 0 and 8 of the macroblock: the renderer's vectors are smooth at that scale. Every
+  // other row gave the same candidates (bits to 0.01 %) as every row on the rendered Cornell
+  // box, Sponza and Sibenik sequences (codec_rendered_bench), every fourth and every eighth
+  // row the same BD-rate to 0.1 % (-19.8, -8.6 and -16.0 % against FFmpeg's EPZS at 300
+  // frames); every eighth was 3-4 % faster in the whole encoder than every fourth.
+  constexpr int kRowStep = 8;
   for (int y = mb_y * 16; y < y_end; y += kRowStep) {
     const std::size_t row = static_cast<std::size_t>(y) * field.width + x_begin;
     const float* dx = field.dx.data() + row;
