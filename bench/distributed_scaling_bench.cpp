@@ -30,7 +30,9 @@
 // well, which other programs on the machine do not change; the wall-time check needs a core
 // per process, and the bench says when a process had less. Mind the kernel's autogroup
 // scheduling: the cores are shared between sessions, so a busy program in another session
-// leaves the 2 processes of this one a single core between them.
+// leaves the 2 processes of this one a single core between them. To measure as on a quiet
+// machine while other sessions are busy (as root; it takes the cores from them meanwhile):
+//   setsid -w sh -c 'echo -19 > /proc/self/autogroup; exec build/bench/distributed_scaling_bench'
 //
 //   build/bench/distributed_scaling_bench [--resolution 128x96] [--frames 8]
 //       [--pipeline pipelines/cornell-box.yaml] [--set node.parameter=value ...]
