@@ -1374,6 +1374,8 @@ class PictureCoder {
         choice.mode = MacroblockMode::bidirectional;
       }
     }
+    // The deviation is never negative: within the bias of the best prediction, intra cannot win.
+    if (best_sad <= c_.settings->intra_bias) return choice;
     const int intra_cost = mean_absolute_deviation_16x16(source_.y.at(mb_x * 16, mb_y * 16), source_.y.width);
     if (intra_cost + c_.settings->intra_bias < best_sad) choice.mode = MacroblockMode::intra;
     return choice;
