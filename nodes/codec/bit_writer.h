@@ -35,6 +35,9 @@ class BitWriter {
     for (std::int64_t i = 0; i < count; ++i) put(0, 8);
   }
 
+  // Room for `bytes` more without reallocating (a slice's or a picture's expected size).
+  void reserve_additional(std::size_t bytes) { bytes_.reserve(bytes_.size() + bytes); }
+
   std::int64_t bits_written() const { return static_cast<std::int64_t>(bytes_.size()) * 8 + pending_bits_; }
 
   // Flushes to whole bytes (zero-padded) and hands the buffer over.

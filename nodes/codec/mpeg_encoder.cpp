@@ -1205,6 +1205,9 @@ class PictureCoder {
   void code_slices(BitWriter& out) {
     std::vector<SliceOutput> slices(static_cast<std::size_t>(c_.macroblocks_y));
     tbb::parallel_for(0, c_.macroblocks_y, [&](int mb_y) { code_slice(slices[mb_y], mb_y); });
+    std::int64_t slice_bytes = 0;
+    for (const SliceOutput& slice : slices) slice_bytes += slice.writer.bits_written() / 8 + 1;
+    out.reserve_additional(static_cast<std::size_t>(slice_bytes));  // one allocation, not a doubling series
     for (SliceOutput& slice : slices) {
       out.append_bytes(slice.writer.take_bytes());
       qscale_sum_ += slice.qscale_sum;
@@ -1318,6 +1321,7 @@ class PictureCoder {
     return best;
   }
 
+  static constexpr std::size_t kSliceBytesReserved = 4096;
   static constexpr int kRefinementThreshold = 2 * 256;  // SAD: two code values per sample
   // Bits a coded macroblock spends besides its coefficients when it could have been skipped
   // instead: address increment, macroblock_type, coded_block_pattern (typical lengths).
@@ -1632,6 +1636,9 @@ class PictureCoder {
 
   void code_slice(SliceOutput& slice, int mb_y) {
     BitWriter& out = slice.writer;
+    // Most slices fit (Sibenik at qscale 8, 4.2 Mbit/s: 0.5 KB per 512-wide row on average),
+    // so the buffer does not grow through a series of reallocations and copies.
+    out.reserve_additional(kSliceBytesReserved);
     const int dc_reset = 1 << (c_.settings->intra_dc_precision_bits - 1);
     int dc_predictor[3] = {dc_reset, dc_reset, dc_reset};
     MotionVector predictor[2];
