@@ -276,7 +276,9 @@ inline bool quantise_lanes(const float* coefficients, const QuantiserSteps& step
     __m256i halves[2];
     for (int half = 0; half < 2; ++half) {
       const __m256 c = _mm256_loadu_ps(coefficients + i + 8 * half);
-      // Multiply then add, unfused, exactly as the scalar reference rounds.
+      // Multiply then add in the scalar reference's order. GCC contracts both this pair and the
+      // reference's into one FMA (its default -ffp-contract=fast), so they still round alike;
+      // Quantiser.VectorisedVersionsMatchTheScalarReference holds that under every compiler we build with.
       const __m256 scaled = _mm256_mul_ps(_mm256_andnot_ps(sign_mask, c), _mm256_load_ps(steps.reciprocal.data() + i + 8 * half));
       const __m256 magnitude = _mm256_min_ps(_mm256_add_ps(scaled, _mm256_set1_ps(rounding)), _mm256_set1_ps(limit));
       __m256i level = _mm256_cvttps_epi32(magnitude);
