@@ -55,7 +55,8 @@ TEST(ImageFiles, PngInMemoryDecodesToTheSamePixels) {
 }
 
 // A run directory as `r2m run --save-frames --dump aux` lays it out, with known errors.
-void write_run(const std::filesystem::path& directory, float luminance_offset, std::uint8_t grey, bool thresholds) {
+void write_run(const std::filesystem::path& directory, float luminance_offset, std::uint8_t grey, bool thresholds,
+               const std::vector<float>& threshold = {0.05f, 0.1f, 0.2f, 0.4f}) {
   std::filesystem::create_directories(directory / "aux");
   std::filesystem::create_directories(directory / "frames");
   nlohmann::json stats = {{"pipeline", directory.filename().string()}, {"fps", 10.0}, {"wall_s", 0.5}};
@@ -66,11 +67,10 @@ void write_run(const std::filesystem::path& directory, float luminance_offset, s
                                {"bits", 1000.0},
                                {"mean_cut_size", 10.0 + frame},
                                {"nodes", {{"indirect", {{"ms", 40.0}, {"cached", false}, {"counters", {{"mean_cut_size", 10.0 + frame}}}}}}}});
-    // Four pixels of luminance 1 (+ offset); thresholds 0.05, 0.1, 0.2, 0.4.
+    // Four pixels of luminance 1 (+ offset); thresholds 0.05, 0.1, 0.2, 0.4 unless given.
     const std::vector<float> luminance(4, 1.0f + luminance_offset);
     graph::write_pfm(directory / "aux" / (graph::frame_file_stem(frame) + "_luminance.pfm"), 2, 2, 1, luminance.data());
     if (thresholds) {
-      const std::vector<float> threshold = {0.05f, 0.1f, 0.2f, 0.4f};
       graph::write_pfm(directory / "aux" / (graph::frame_file_stem(frame) + "_threshold.pfm"), 2, 2, 1, threshold.data());
     }
     const std::vector<std::uint8_t> rgb(12, grey);
@@ -111,6 +111,22 @@ TEST(Measurement, ReadsStatsAndMeasuresErrorsAgainstTheTruth) {
   counted = 0;
   for (double c : ours.ratio_histogram) counted += c;
   EXPECT_EQ(counted, 4);  // frame 0 left out
+}
+
+// A threshold of a few denormals (seen on Sponza) makes the error ratio larger than any int:
+// it counts in the open last bin instead of indexing before the histogram.
+TEST(Measurement, HugeRatiosLandInTheLastBin) {
+  const auto directory = scratch("huge_ratio");
+  write_run(directory / "truth", 0.0f, 100, false);
+  write_run(directory / "ours", 0.15f, 100, true, {1e-40f, 0.1f, 0.2f, 0.4f});
+  const RunMeasurement truth = read_run(directory / "truth", "");
+  RunMeasurement ours = read_run(directory / "ours", "");
+  measure_against(ours, truth);
+  EXPECT_DOUBLE_EQ(ours.outlier_fraction, 0.5);
+  EXPECT_EQ(ours.ratio_histogram[ratio_bins - 1], 2);
+  double counted = 0;
+  for (double c : ours.ratio_histogram) counted += c;
+  EXPECT_EQ(counted, 8);
 }
 
 }  // namespace

@@ -206,7 +206,8 @@ void measure_against(RunMeasurement& run, const RunMeasurement& truth, int skip_
       const double ratio = std::fabs(y->pixels[i] - y_truth->pixels[i]) / t;
       ++threshold_pixels;
       if (ratio > 1.0) ++outliers;
-      run.ratio_histogram[std::min<int>(ratio_bins - 1, static_cast<int>(ratio / ratio_bin_width))] += 1;
+      // A threshold of a few denormals makes the ratio overflow an int: clamp before converting.
+      run.ratio_histogram[static_cast<int>(std::min<double>(ratio_bins - 1, ratio / ratio_bin_width))] += 1;
     }
   }
   if (luma_pixels) {
