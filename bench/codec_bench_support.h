@@ -102,7 +102,7 @@ using MotionOf = std::function<std::shared_ptr<camera::MotionSource>(int frame)>
 
 // N=12, M=3 at constant quantiser_scale, 30 fps (the rate the kbit/s figures assume).
 inline RatePoint run_ours(const Frames& frames, const MotionOf& motion_of, int qscale, int candidates, bool refinement,
-                          bool publish_luma_dct = true) {
+                          bool publish_luma_dct = true, bool publish_dequantised = true) {
   EncoderSettings settings;
   settings.width = frames[0]->width;
   settings.height = frames[0]->height;
@@ -112,6 +112,7 @@ inline RatePoint run_ours(const Frames& frames, const MotionOf& motion_of, int q
   settings.motion_candidates = candidates;
   settings.half_pel_refinement = refinement;
   settings.publish_luma_dct = publish_luma_dct;
+  settings.publish_dequantised = publish_dequantised;
   MpegEncoder encoder(settings);
   double motion_seconds = 0;
   std::size_t bytes = 0;

@@ -10,7 +10,9 @@
 // both encoders' bits and PSNR per picture type at qscale 4, 16 and 46; "rate" only the
 // curves, speed ratio and BD-rate of r2m_codec without luma DCT output against FFmpeg's EPZS;
 // "hash" a hash of r2m_codec's streams and published luma DCTs at qscale 4, 16 and 62, which a
-// speed-up claimed bit-exact must leave unchanged.
+// speed-up claimed bit-exact must leave unchanged (and the stream and c when publishing c alone,
+// which must match). The full run times r2m_codec three ways: publishing c and c~ (what
+// quantization_dependent masking reads), c only (the other strategies), and nothing.
 //
 // The sequences are rendered once through the project's own nodes and executor (scene_source,
 // accel_update, eye_rays, direct_light, tonemap; all threads) and cached under `cache`: the
@@ -242,26 +244,42 @@ struct StreamHash {
   }
 };
 
+struct StreamHashes {
+  StreamHash stream, dct;
+};
+
+// The stream and the published coefficients (c, then c~ where published) frame by frame.
+StreamHashes hash_encoding(const codec::EncoderSettings& settings, const Frames& frames, const MotionOf& motion_of) {
+  codec::MpegEncoder encoder(settings);
+  StreamHashes hashes;
+  auto take = [&](const codec::PushResult& result) {
+    for (const auto& picture : result.pictures) hashes.stream.add(picture.bytes.data(), picture.bytes.size());
+    hashes.stream.add(result.end_of_sequence.data(), result.end_of_sequence.size());
+    if (result.luma_dct) {
+      hashes.dct.add(result.luma_dct->original.data(), result.luma_dct->original.size() * sizeof(float));
+      hashes.dct.add(result.luma_dct->dequantized.data(), result.luma_dct->dequantized.size() * sizeof(float));
+    }
+  };
+  for (std::size_t i = 0; i < frames.size(); ++i)
+    take(encoder.push(static_cast<int>(i), frames[i], motion_of(static_cast<int>(i))));
+  take(encoder.flush());
+  return hashes;
+}
+
 void print_stream_hashes(const Frames& frames, const MotionOf& motion_of) {
   for (int qscale : {4, 16, 62}) {
     codec::EncoderSettings settings = recording_settings(frames[0]->width, frames[0]->height);
     settings.qscale = qscale;
     settings.publish_luma_dct = true;
-    codec::MpegEncoder encoder(settings);
-    StreamHash stream, dct;
-    auto take = [&](const codec::PushResult& result) {
-      for (const auto& picture : result.pictures) stream.add(picture.bytes.data(), picture.bytes.size());
-      stream.add(result.end_of_sequence.data(), result.end_of_sequence.size());
-      if (result.luma_dct) {
-        dct.add(result.luma_dct->original.data(), result.luma_dct->original.size() * sizeof(float));
-        dct.add(result.luma_dct->dequantized.data(), result.luma_dct->dequantized.size() * sizeof(float));
-      }
-    };
-    for (std::size_t i = 0; i < frames.size(); ++i)
-      take(encoder.push(static_cast<int>(i), frames[i], motion_of(static_cast<int>(i))));
-    take(encoder.flush());
-    std::printf("  qscale %2d: stream %016llx, luma DCT %016llx\n", qscale, static_cast<unsigned long long>(stream.value),
-                static_cast<unsigned long long>(dct.value));
+    const StreamHashes both = hash_encoding(settings, frames, motion_of);
+    // Publishing c alone must code the same stream and the same c.
+    settings.publish_dequantised = false;
+    const StreamHashes original_only = hash_encoding(settings, frames, motion_of);
+    std::printf("  qscale %2d: stream %016llx, luma DCT %016llx; publishing c only: stream %016llx, c %016llx\n",
+                qscale, static_cast<unsigned long long>(both.stream.value),
+                static_cast<unsigned long long>(both.dct.value),
+                static_cast<unsigned long long>(original_only.stream.value),
+                static_cast<unsigned long long>(original_only.dct.value));
   }
 }
 
@@ -356,22 +374,25 @@ int main(int argc, char** argv) {
       continue;
     }
 
-    std::vector<RatePoint> ours, ours_bare, ffmpeg_epzs, ffmpeg_zero;
+    std::vector<RatePoint> ours, ours_original, ours_bare, ffmpeg_epzs, ffmpeg_zero;
     for (int q : qscales) {
       ours.push_back(run_ours(frames, motion_of, q, 5, true));
+      ours_original.push_back(run_ours(frames, motion_of, q, 5, true, true, false));
       ours_bare.push_back(run_ours(frames, motion_of, q, 5, true, false));
       ffmpeg_epzs.push_back(run_ffmpeg(frames, q, false));
       ffmpeg_zero.push_back(run_ffmpeg(frames, q, true));
     }
     std::printf("== %s ==\n", scene.name.c_str());
     print_curve("r2m_codec (5 cand, +-1/2)", ours);
+    print_curve("r2m_codec, luma DCT c only", ours_original);
     print_curve("r2m_codec, no luma DCT out", ours_bare);
     print_curve("ffmpeg mpeg2video (epzs)", ffmpeg_epzs);
     print_curve("ffmpeg -motion_est zero", ffmpeg_zero);
-    std::printf("%s mean fps: r2m_codec %.1f (without publishing the luma DCT %.1f); ffmpeg epzs %.1f, zero %.1f; "
-                "ratio r2m/epzs %.2f\n",
-                scene.name.c_str(), mean_fps(ours), mean_fps(ours_bare), mean_fps(ffmpeg_epzs), mean_fps(ffmpeg_zero),
-                mean_fps(ours) / mean_fps(ffmpeg_epzs));
+    std::printf("%s mean fps: r2m_codec %.1f publishing c and c~ (%.1f c only, %.1f publishing nothing); ffmpeg epzs "
+                "%.1f, zero %.1f; ratio r2m/epzs %.2f (%.2f c only, %.2f nothing)\n",
+                scene.name.c_str(), mean_fps(ours), mean_fps(ours_original), mean_fps(ours_bare),
+                mean_fps(ffmpeg_epzs), mean_fps(ffmpeg_zero), mean_fps(ours) / mean_fps(ffmpeg_epzs),
+                mean_fps(ours_original) / mean_fps(ffmpeg_epzs), mean_fps(ours_bare) / mean_fps(ffmpeg_epzs));
     std::printf("%s BD-rate of r2m_codec vs ffmpeg epzs: %+.1f %% (negative = fewer bits at equal PSNR)\n",
                 scene.name.c_str(), bd_rate(ffmpeg_epzs, ours));
     std::printf("%s BD-rate of r2m_codec vs ffmpeg zero motion: %+.1f %%\n\n", scene.name.c_str(),

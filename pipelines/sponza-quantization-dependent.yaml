@@ -35,6 +35,6 @@ edges:
   # Masking from the quantised coefficients; the map is used in place, without reprojection
   # (valid for slow motion): frame t's map blends with and steers frame t+1 pixel by pixel.
   - frame -> threshold.frame
-  - encode.luma_dct -> threshold.dct
+  - encode.luma_dct_quantised -> threshold.quantised_dct
   - "threshold.map -> threshold.previous {delay: 1}"
   - "threshold.map -> indirect.threshold {delay: 1}"

@@ -1,8 +1,12 @@
 // mpeg_encode: display frame + renderer motion -> coded MPEG-2 / MPEG-1 pictures with our
 // own encoder (nodes/codec/mpeg_encoder.h), which takes its motion vectors from the
 // renderer's exact per-pixel motion instead of searching for them. Per frame it also
-// publishes, at once (before any B-picture reordering delay), the frame's luma DCT with its
-// intra-quantised version at the qscale in force, for the perceptual model.
+// publishes, at once (before any B-picture reordering delay), the frame's luma DCT for the
+// perceptual model: on `luma_dct` the original coefficients c, on `luma_dct_quantised` c and
+// their intra-quantised version c~ at the qscale in force. Each is computed only for a
+// consumer: c~ costs as much again as c (a requantisation and as many stores per block), and
+// only the quantization-dependent masking reads it. With both wired, one payload (c and c~)
+// goes out on both.
 //
 // | parameter           | type    | default | range          | doc                                                   |
 // |---------------------|---------|---------|----------------|-------------------------------------------------------|
@@ -28,7 +32,7 @@
 // macroblock's qscale is the picture's times f^strength / G, f the masking factor of its least
 // masked luma block and G making the geometric mean of the multipliers 1, so coarser where
 // masking hides more error and finer where it hides less, at about the same bitrate. The
-// published luma_dct then carries the per-macroblock scales (and c~ at them) for dct_threshold;
+// published luma DCT then carries the per-macroblock scales (and c~ at them) for dct_threshold;
 // qscale in the frame stats is the mean the picture was coded with. The linear scale type
 // snaps to even 2..62, which clips multipliers at low and high qscale: the non-linear type
 // (q_scale_type: nonlinear) keeps more of the range.
@@ -40,8 +44,9 @@
 // Picture size (padded to whole macroblocks internally) and frame rate are the pipeline's.
 // The last frame flushes the pictures held for reordering into that frame's message.
 // Inputs: frame (display_frame), motion (motion, optional: without it only zero and
-// neighbour vectors are tried), bitrate (bitrate, optional: a live CBR target). Outputs: stream (coded_pictures), luma_dct (luma_dct),
-// reconstruction (reconstructions).
+// neighbour vectors are tried), bitrate (bitrate, optional: a live CBR target). Outputs: stream (coded_pictures), luma_dct (luma_dct:
+// c, `dequantized` empty unless luma_dct_quantised is wired too), luma_dct_quantised (luma_dct: c
+// and c~), reconstruction (reconstructions).
 // Frame stats, per picture at its display frame: picture_type, bits, qscale, psnr_y.
 // Counters: pictures, bits (what this frame's message carries).
 //
@@ -118,8 +123,11 @@ EncoderSettings settings_from(const graph::NodeSetup& setup) {
     if (settings.bit_rate <= 0) settings.bit_rate = peak;
   }
   // Transforming every luma block costs a fifth of the encoder's time: only for a consumer
-  // (a pruned consumer does not count) or for the adaptive quantisation that reads it.
-  settings.publish_luma_dct = setup.output_connected("luma_dct") || p.boolean("adaptive_quantisation");
+  // (a pruned consumer does not count) or for the adaptive quantisation that reads it; c~ only
+  // for a consumer of its own port (the adaptive quantisation reads c alone).
+  settings.publish_dequantised = setup.output_connected("luma_dct_quantised");
+  settings.publish_luma_dct =
+      setup.output_connected("luma_dct") || settings.publish_dequantised || p.boolean("adaptive_quantisation");
   if (p.boolean("adaptive_quantisation")) {
     perceptual::ThresholdParameters masking;
     masking.display_gamma = static_cast<float>(p.real("adaptive.gamma"));
@@ -187,7 +195,8 @@ class MpegEncode : public graph::Node {
     // unchanged frame at an unchanged qscale lets the perceptual chain downstream be cached.
     const std::uint64_t dct_key = context.input_version("frame") * 0x9e3779b97f4a7c15ULL ^
                                   static_cast<std::uint64_t>(result.luma_dct ? result.luma_dct->quantiser_scale : 0);
-    context.output<LumaDct>("luma_dct", std::move(result.luma_dct), dct_key);
+    context.output<LumaDct>("luma_dct", result.luma_dct, dct_key);
+    context.output<LumaDct>("luma_dct_quantised", std::move(result.luma_dct), dct_key);
     context.output<Reconstructions>("reconstruction", std::move(reconstructions));
   }
 
@@ -205,7 +214,9 @@ const graph::NodeDescriptor& mpeg_encode_descriptor() {
                  graph::optional_port<camera::MotionSource>("motion", "the renderer's exact motion of this frame"),
                  graph::optional_port<TargetBitrate>("bitrate", "a live CBR target (needs `bitrate` > 0)")},
       .outputs = {graph::port<CodedPictures>("stream", "pictures that became ready, in decode order"),
-                  graph::port<LumaDct>("luma_dct", "this frame's luma DCT and its quantised version, published at once"),
+                  graph::port<LumaDct>("luma_dct", "this frame's luma DCT c, published at once"),
+                  graph::port<LumaDct>("luma_dct_quantised",
+                                       "this frame's luma DCT c and its intra-quantised version c~, published at once"),
                   graph::port<Reconstructions>("reconstruction", "reconstructions of the pictures in `stream`")},
       .parameters = {{.name = "standard", .kind = graph::ParamKind::choice, .default_value = "mpeg2",
                       .choices = {"mpeg2", "mpeg1"}, .doc = "which video standard to code (MPEG-1: I and P only)"},

@@ -80,10 +80,13 @@ TEST(MpegEncodeNode, CodesEveryFrameOncePublishesDctAtOnceAndFlushesOnTheLastFra
 TEST(MpegEncodeNode, TransformsTheLumaOnlyWhenItsDctIsConsumed) {
   const graph::PipelineInfo pipeline = small_pipeline(0, 7);
   const std::map<std::string, std::string> parameters = {{"qscale", "10"}, {"gop", "{n: 6, m: 3}"}};
+  const std::vector<std::string> neither = {"luma_dct", "luma_dct_quantised"};
   graph::NodeHarness consumed(mpeg_encode_descriptor(), parameters, pipeline);
-  graph::NodeHarness unconsumed(mpeg_encode_descriptor(), parameters, pipeline, nullptr, {"luma_dct"});
+  graph::NodeHarness original_only(mpeg_encode_descriptor(), parameters, pipeline, nullptr, {"luma_dct_quantised"});
+  graph::NodeHarness quantised_only(mpeg_encode_descriptor(), parameters, pipeline, nullptr, {"luma_dct"});
+  graph::NodeHarness unconsumed(mpeg_encode_descriptor(), parameters, pipeline, nullptr, neither);
   graph::NodeHarness adaptive(mpeg_encode_descriptor(), {{"qscale", "10"}, {"adaptive_quantisation", "true"}}, pipeline,
-                              nullptr, {"luma_dct"});
+                              nullptr, neither);
   testing::SyntheticSequence sequence;
   sequence.width = 96;
   sequence.height = 72;
@@ -91,18 +94,35 @@ TEST(MpegEncodeNode, TransformsTheLumaOnlyWhenItsDctIsConsumed) {
     auto display = std::make_shared<image::DisplayFrame>();
     display->frame = frame;
     display->yuv = *sequence.render(frame);
-    for (graph::NodeHarness* harness : {&consumed, &unconsumed, &adaptive}) {
+    for (graph::NodeHarness* harness : {&consumed, &original_only, &quantised_only, &unconsumed, &adaptive}) {
       harness->set_input<image::DisplayFrame>("frame", display);
       harness->set_input<camera::MotionSource>("motion", sequence.motion(frame));
       harness->run(frame);
     }
-    EXPECT_TRUE(consumed.output<LumaDct>("luma_dct"));
+    const auto both = consumed.output<LumaDct>("luma_dct");
+    ASSERT_TRUE(both);
+    EXPECT_EQ(consumed.output<LumaDct>("luma_dct_quantised"), both);  // one payload on both ports
+    EXPECT_EQ(both->dequantized.size(), both->original.size());
+    // c~ only for a consumer of luma_dct_quantised; c is the same either way.
+    const auto original = original_only.output<LumaDct>("luma_dct");
+    ASSERT_TRUE(original);
+    EXPECT_TRUE(original->dequantized.empty());
+    EXPECT_EQ(original->original, both->original);
+    const auto quantised = quantised_only.output<LumaDct>("luma_dct_quantised");
+    ASSERT_TRUE(quantised);
+    EXPECT_EQ(quantised->original, both->original);
+    EXPECT_EQ(quantised->dequantized, both->dequantized);
     EXPECT_FALSE(unconsumed.output<LumaDct>("luma_dct"));
-    EXPECT_TRUE(adaptive.output<LumaDct>("luma_dct"));  // its quantiser reads the DCT
+    EXPECT_FALSE(unconsumed.output<LumaDct>("luma_dct_quantised"));
+    const auto adapted = adaptive.output<LumaDct>("luma_dct");  // its quantiser reads c, not c~
+    ASSERT_TRUE(adapted);
+    EXPECT_TRUE(adapted->dequantized.empty());
     const auto with = consumed.output<CodedPictures>("stream");
-    const auto without = unconsumed.output<CodedPictures>("stream");
-    ASSERT_EQ(with->pictures.size(), without->pictures.size());
-    for (std::size_t i = 0; i < with->pictures.size(); ++i) EXPECT_EQ(with->pictures[i].bytes, without->pictures[i].bytes);
+    for (const graph::NodeHarness* harness : {&original_only, &quantised_only, &unconsumed}) {
+      const auto other = harness->output<CodedPictures>("stream");
+      ASSERT_EQ(with->pictures.size(), other->pictures.size());
+      for (std::size_t i = 0; i < with->pictures.size(); ++i) EXPECT_EQ(with->pictures[i].bytes, other->pictures[i].bytes);
+    }
   }
 }
 

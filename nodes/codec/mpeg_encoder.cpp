@@ -446,8 +446,13 @@ struct MpegEncoder::Impl {
     dct->macroblock_quantiser_scale.clear();
     describe_gop_position(display, *dct);
     const int blocks = (coded_width / 8) * (coded_height / 8);
+    // A recycled payload has these sizes already: resize neither allocates nor fills then.
     dct->original.resize(static_cast<std::size_t>(blocks) * 64);
-    dct->dequantized.resize(dct->original.size());
+    const bool dequantise = settings.publish_dequantised;
+    if (dequantise)
+      dct->dequantized.resize(dct->original.size());
+    else
+      dct->dequantized.clear();
     const int blocks_x = coded_width / 8;
     const QuantiserSetup setup = quantiser_setup(quantiser_scale);
     // Rows of blocks are independent; each writes only its own slots (deterministic). Each
@@ -457,8 +462,9 @@ struct MpegEncoder::Impl {
       for (int bx = 0; bx < blocks_x; bx += 2) {
         const std::size_t offset = (static_cast<std::size_t>(by) * blocks_x + bx) * 64;
         float* original = dct->original.data() + offset;
-        float* dequantized = dct->dequantized.data() + offset;
         forward_dct_pair(frame.y.at(bx * 8, by * 8), frame.y.width, original, original + 64);
+        if (!dequantise) continue;
+        float* dequantized = dct->dequantized.data() + offset;
         requantise_block(original, setup, dequantized);
         requantise_block(original + 64, setup, dequantized + 64);
       }
@@ -500,7 +506,7 @@ struct MpegEncoder::Impl {
     dct.macroblock_quantiser_scale = macroblock_scales(map.get(), dct.quantiser_scale);
     double sum = 0;
     for (int scale : dct.macroblock_quantiser_scale) sum += scale;
-    requantise(dct, dct.macroblock_quantiser_scale);
+    if (settings.publish_dequantised) requantise(dct, dct.macroblock_quantiser_scale);
     dct.quantiser_scale = static_cast<int>(std::lround(sum / static_cast<double>(multipliers.size())));
     return map;
   }

@@ -63,11 +63,16 @@ struct EncoderSettings {
   // Publish every frame's luma DCT (PushResult::luma_dct) for the perceptual model. Off, only
   // intra macroblocks are transformed, and luma_dct stays null.
   bool publish_luma_dct = true;
+  // With publish_luma_dct: also requantise every block into LumaDct::dequantized (c~), which
+  // only the quantization-dependent masking reads. Off, `dequantized` stays empty and the
+  // published DCT costs half the stores and none of the requantisation.
+  bool publish_dequantised = true;
   // Per-macroblock adaptive quantisation: given a pushed frame's luma DCT (original
   // coefficients filled, `dequantized` not yet), returns one quantiser_scale multiplier per
   // macroblock (raster order). The frame is then coded as with a QuantiserMap of multiplier x
   // the picture's qscale, and its published LumaDct carries the snapped per-macroblock scales
-  // with `dequantized` at those scales. Needs publish_luma_dct; overrides push()'s map.
+  // with `dequantized` at those scales (if publish_dequantised). Needs publish_luma_dct;
+  // overrides push()'s map.
   std::function<std::vector<float>(const LumaDct&)> macroblock_multipliers;
 
   // Human-readable reasons these settings cannot be encoded; empty when they can.

@@ -22,6 +22,12 @@
 // when it comes back as `previous` at that B-picture, so B-pictures in a row never compound
 // it. The picture type and GOP position come with the encoder's LumaDct.
 //
+// The DCT input follows the strategy, so that the encoder computes only what is read: Eq. 3
+// always needs c, and only quantization_dependent also needs c~, which costs the encoder as
+// much again. quantization_dependent reads `quantised_dct` (mpeg_encode.luma_dct_quantised:
+// c and c~), the others `dct` (mpeg_encode.luma_dct: c); validation rejects a strategy whose
+// input is not wired.
+//
 // | parameter  | type   | default            | range                                      | doc                                        |
 // |------------|--------|--------------------|--------------------------------------------|--------------------------------------------|
 // | strategy   | choice | motion_compensated | motion_compensated, quantization_dependent, intra_propagated | masking from c (reprojected), c~, or I only |
@@ -34,8 +40,9 @@
 // | map_low    | real   | 0.01               | 1e-6..1e3                                  | ΔY/Y at the bottom of the false-colour map |
 // | map_high   | real   | 1                  | 1e-6..1e3                                  | ΔY/Y at the top (logarithmic scale)        |
 //
-// Inputs: frame (display_frame: luminance and tone curve), dct (luma_dct of the same frame),
-// previous (threshold_map in this frame's grid, optional; frame 0: ΔY = e).
+// Inputs: frame (display_frame: luminance and tone curve), dct (luma_dct of the same frame: c;
+// motion_compensated, intra_propagated), quantised_dct (luma_dct of the same frame: c and c~;
+// quantization_dependent), previous (threshold_map in this frame's grid, optional; frame 0: ΔY = e).
 // Outputs: map (threshold_map ΔY(t), every pixel valid).
 // Statistics: mean_relative_threshold (mean ΔY/Y over lit pixels) per frame; counter
 // model_evaluated (1 where Eq. 1-4 ran this frame, 0 where intra_propagated only carried).
@@ -49,7 +56,8 @@
 //           threshold.map -> reproject.previous_map {delay: 1}]
 // Example (quantization-dependent):
 //   threshold: {type: dct_threshold, strategy: quantization_dependent}
-//   edges: [threshold.map -> threshold.previous {delay: 1}, threshold.map -> indirect.threshold {delay: 1}]
+//   edges: [encode.luma_dct_quantised -> threshold.quantised_dct, threshold.map -> threshold.previous {delay: 1},
+//           threshold.map -> indirect.threshold {delay: 1}]
 #include "nodes/perceptual/dct_threshold.h"
 
 #include <fmt/format.h>
@@ -70,12 +78,18 @@
 namespace r2m::perceptual {
 namespace {
 
+// The input the strategy reads (see the header comment).
+const char* dct_port_of(const std::string& strategy) {
+  return strategy == "quantization_dependent" ? "quantised_dct" : "dct";
+}
+
 class DctThreshold : public graph::Node {
  public:
   explicit DctThreshold(const graph::NodeSetup& setup) {
     const graph::ParameterSet& p = setup.parameters;
     const std::string strategy = p.string("strategy");
     intra_propagated_ = strategy == "intra_propagated";
+    dct_port_ = dct_port_of(strategy);
     // intra_propagated masks its I-pictures exactly as motion_compensated does.
     parameters_.strategy =
         strategy == "quantization_dependent" ? Strategy::quantization_dependent : Strategy::motion_compensated;
@@ -90,7 +104,8 @@ class DctThreshold : public graph::Node {
 
   void process(graph::Context& context) override {
     const auto display = context.input<image::DisplayFrame>("frame");
-    const auto dct = context.input<codec::LumaDct>("dct");
+    const auto dct = context.input<codec::LumaDct>(dct_port_);
+    if (!dct) throw graph::NodeError(fmt::format("no luma DCT on input {} this frame", dct_port_));
     const auto previous = context.input<ThresholdMap>("previous");
     const int width = display->yuv.width;
     const int height = display->yuv.height;
@@ -176,6 +191,7 @@ class DctThreshold : public graph::Node {
   }
 
   ThresholdParameters parameters_;
+  const char* dct_port_ = "dct";
   bool intra_propagated_ = false;
   float relaxation_ = 1.5f;
   float blend_ = 0.5f;
@@ -187,6 +203,15 @@ class DctThreshold : public graph::Node {
 void check_parameters(const graph::NodeSetup& setup, std::vector<graph::ParameterProblem>& problems) {
   if (setup.parameters.real("map_low") >= setup.parameters.real("map_high"))
     problems.push_back({"map_high", "map_high must exceed map_low"});
+  const std::string strategy = setup.parameters.string("strategy");
+  const char* needed = dct_port_of(strategy);
+  if (!setup.input_connected(needed))
+    problems.push_back(
+        {"strategy", strategy == "quantization_dependent"
+                         ? "strategy quantization_dependent masks with the dequantised coefficients: wire "
+                           "encode.luma_dct_quantised -> " + setup.instance + ".quantised_dct"
+                         : "strategy " + strategy + " masks with the original coefficients: wire encode.luma_dct -> " +
+                               setup.instance + ".dct"});
 }
 
 }  // namespace
@@ -196,7 +221,12 @@ const graph::NodeDescriptor& dct_threshold_descriptor() {
       .type_name = "dct_threshold",
       .doc = "perceptual error thresholds from the encoder's DCT (luminance and contrast masking, Eq. 1-5)",
       .inputs = {graph::port<image::DisplayFrame>("frame", "the displayed frame: renderer luminance and tone curve"),
-                 graph::port<codec::LumaDct>("dct", "the encoder's luma DCT of the same frame, with its qscale"),
+                 graph::optional_port<codec::LumaDct>(
+                     "dct", "the encoder's luma DCT c of the same frame, with its qscale (all strategies but "
+                            "quantization_dependent)"),
+                 graph::optional_port<codec::LumaDct>(
+                     "quantised_dct", "the encoder's luma DCT c and c~ of the same frame, with its qscale "
+                                      "(quantization_dependent)"),
                  graph::delayed_port<ThresholdMap>(
                      "previous",
                      "ΔY(t-1) in this frame's grid: reproject.map, or this node's map through a delay-1 edge",

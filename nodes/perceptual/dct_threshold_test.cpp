@@ -84,7 +84,10 @@ TEST(DctThresholdNode, FirstFrameMapIsTheToleranceAndReportsItsMeanRelativeThres
     graph::NodeHarness harness(dct_threshold_descriptor(), {{"strategy", strategy}});
     const Inputs in = make_inputs(0, 32, 16, 16, 1);
     harness.set_input<image::DisplayFrame>("frame", in.display);
-    harness.set_input<codec::LumaDct>("dct", in.dct);
+    // Each strategy reads only its own DCT input: the other one carries nothing.
+    const bool quantised = std::string(strategy) == "quantization_dependent";
+    harness.set_input<codec::LumaDct>(quantised ? "quantised_dct" : "dct", in.dct);
+    harness.set_empty_input(quantised ? "dct" : "quantised_dct");
     harness.set_empty_input("previous");
     harness.run(0);
     const auto map = harness.output<ThresholdMap>("map");
@@ -172,6 +175,30 @@ TEST(DctThresholdNode, RejectsMismatchedInputs) {
   EXPECT_THROW(harness.run(0), graph::NodeError);
   EXPECT_THROW(graph::NodeHarness(dct_threshold_descriptor(), {{"map_low", "2"}, {"map_high", "1"}}),
                std::invalid_argument);
+}
+
+// The problems validation reports for `strategy` with only `wired` of the two DCT inputs connected.
+std::vector<graph::ParameterProblem> problems_with(const char* strategy, const char* wired) {
+  const graph::NodeHarness harness(dct_threshold_descriptor(), {{"strategy", strategy}});
+  graph::NodeSetup setup = harness.setup();
+  std::erase_if(setup.connected_inputs,
+                [&](const std::string& port) { return (port == "dct" || port == "quantised_dct") && port != wired; });
+  std::vector<graph::ParameterProblem> problems;
+  dct_threshold_descriptor().check(setup, problems);
+  return problems;
+}
+
+TEST(DctThresholdNode, ValidationRejectsAStrategyWhoseDctInputIsNotWired) {
+  EXPECT_TRUE(problems_with("motion_compensated", "dct").empty());
+  EXPECT_TRUE(problems_with("intra_propagated", "dct").empty());
+  EXPECT_TRUE(problems_with("quantization_dependent", "quantised_dct").empty());
+  const auto wrong = problems_with("quantization_dependent", "dct");
+  ASSERT_EQ(wrong.size(), 1u);
+  EXPECT_EQ(wrong[0].parameter, "strategy");
+  EXPECT_NE(wrong[0].message.find("luma_dct_quantised -> node.quantised_dct"), std::string::npos) << wrong[0].message;
+  const auto missing = problems_with("motion_compensated", "quantised_dct");
+  ASSERT_EQ(missing.size(), 1u);
+  EXPECT_NE(missing[0].message.find("luma_dct -> node.dct"), std::string::npos) << missing[0].message;
 }
 
 }  // namespace
