@@ -288,7 +288,9 @@ TEST(DistributedExecutor, EveryProcessEndsWithTheSingleProcessRowsBandsByCost) {
 
 // With one worker the bands follow the work, not the wall time: process 0 sleeps 30 ms a
 // frame (as when another program holds its core), on rows that cost the same CPU everywhere,
-// so the bands must stay equal. Balanced by wall time, process 0 would lose rows.
+// so the bands must stay equal, give or take the one macroblock row that CPU-time noise on a
+// loaded machine can move (the full suite at load 4 measured 5.9 ms against ~5 ms for the same
+// rows). Balanced by wall time, process 0 would lose most of its rows to the 30 ms.
 TEST(DistributedExecutor, BandsByCostFollowTheCpuTimeWithOneWorker) {
   Hub hub(2);
   std::vector<std::unique_ptr<HubCluster>> clusters;
@@ -323,7 +325,7 @@ edges:
     ++frames;
     for (const auto& [name, value] : record.counters) {
       if (name != "band_rows") continue;
-      EXPECT_EQ(value, 80) << "frame " << record.frame << ": " << record.thread_cpu_ns / 1e6 << " ms CPU, "
+      EXPECT_NEAR(value, 80, kBandRowAlignment) << "frame " << record.frame << ": " << record.thread_cpu_ns / 1e6 << " ms CPU, "
                            << record.ms() << " ms wall";
     }
   }
