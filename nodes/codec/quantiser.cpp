@@ -395,7 +395,7 @@ void requantise_intra(const float* coefficients, const QuantiserMatrix& matrix, 
   for (int chunk = 0; chunk < 4; ++chunk) {
     const __m512 c = _mm512_loadu_ps(coefficients + 16 * chunk);
     // The same multiply and add as quantise_lanes (the compiler contracts both alike).
-    const __m512 scaled = _mm512_mul_ps(_mm512_andnot_ps(sign_mask, c), _mm512_load_ps(steps.reciprocal.data() + 16 * chunk));
+    const __m512 scaled = _mm512_mul_ps(_mm512_andnot_ps(sign_mask, c), _mm512_loadu_ps(steps.reciprocal.data() + 16 * chunk));
     __m512i level = _mm512_cvttps_epi32(_mm512_min_ps(_mm512_add_ps(scaled, rounding), limit));
     if (chunk == 0) level = _mm512_mask_mov_epi32(level, 1, _mm512_setzero_si512());  // DC below
     const __m512i weights =

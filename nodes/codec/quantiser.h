@@ -34,7 +34,9 @@ struct QuantiserSetup {
 
 // Reciprocal steps for one matrix at one quantiser_scale, so quantising is a multiply.
 struct QuantiserSteps {
-  alignas(32) std::array<float, 64> reciprocal{};
+  // 64: the AVX-512 requantisation reads it a cache line at a time (unaligned loads, so a copy
+  // elsewhere stays correct, but aligned ones never split a line).
+  alignas(64) std::array<float, 64> reciprocal{};
   float smallest_step = 0.f;  // over the AC (intra) or all (non-intra) positions
 };
 QuantiserSteps make_quantiser_steps(const QuantiserMatrix& matrix, int quantiser_scale);
