@@ -37,20 +37,26 @@ namespace {
 
 // Row r of frame f is (f + 1) * 1000 + r * `scale`, computed only inside the band; the cost
 // of a row grows with its index so that balancing by cost moves the boundary.
+// The band's rows of an image `height` rows high, each after `spin(r)` iterations of busy work.
+template <typename Spin>
+std::shared_ptr<TestRows> rows_of_band(Context& context, int height, std::int64_t scale, Spin spin) {
+  auto image = std::make_shared<TestRows>();
+  image->rows.assign(static_cast<std::size_t>(height), 0);
+  const RowBand band = context.band().clamped(height);
+  volatile std::int64_t sink = 0;
+  for (int r = band.begin; r < band.end; ++r) {
+    for (int i = 0; i < spin(r); ++i) sink = sink + i;
+    image->rows[static_cast<std::size_t>(r)] = (context.frame() + 1) * 1000 + r * scale;
+  }
+  return image;
+}
+
 class BandRows : public Node {
  public:
   explicit BandRows(const NodeSetup& setup)
       : height_(setup.pipeline->height), scale_(setup.parameters.integer("scale")) {}
   void process(Context& context) override {
-    auto image = std::make_shared<TestRows>();
-    image->rows.assign(static_cast<std::size_t>(height_), 0);
-    const RowBand band = context.band().clamped(height_);
-    volatile std::int64_t spin = 0;
-    for (int r = band.begin; r < band.end; ++r) {
-      for (int i = 0; i < r * 2000; ++i) spin = spin + i;
-      image->rows[static_cast<std::size_t>(r)] = (context.frame() + 1) * 1000 + r * scale_;
-    }
-    context.output<TestRows>("rows", std::move(image));
+    context.output<TestRows>("rows", rows_of_band(context, height_, scale_, [](int r) { return r * 2000; }));
   }
   bool renders_by_band() const override { return true; }
 
@@ -74,14 +80,7 @@ class SleepyBandRows : public Node {
   explicit SleepyBandRows(const NodeSetup& setup)
       : height_(setup.pipeline->height), sleep_ms_(static_cast<int>(setup.parameters.integer("sleep_ms"))) {}
   void process(Context& context) override {
-    auto image = std::make_shared<TestRows>();
-    image->rows.assign(static_cast<std::size_t>(height_), 0);
-    const RowBand band = context.band().clamped(height_);
-    volatile std::int64_t spin = 0;
-    for (int r = band.begin; r < band.end; ++r) {
-      for (int i = 0; i < 200000; ++i) spin = spin + i;
-      image->rows[static_cast<std::size_t>(r)] = (context.frame() + 1) * 1000 + r;
-    }
+    auto image = rows_of_band(context, height_, 1, [](int) { return 200000; });
     std::this_thread::sleep_for(std::chrono::milliseconds(sleep_ms_));
     context.output<TestRows>("rows", std::move(image));
   }
