@@ -157,11 +157,86 @@ bool AccelState::intersect(const glm::vec3& origin, const glm::vec3& direction, 
   return true;
 }
 
+namespace {
+
+// rtcIntersect16/rtcOccluded16 run natively only where Embree has 16-wide kernels (AVX-512).
+// Elsewhere Embree emulates them as a ray stream, which takes a ray's activity from
+// tnear <= tfar and ignores the valid mask: the lanes a caller left unset would be traced
+// (with whatever they hold; Embree's own checks abort on non-finite ones). So on narrower
+// machines a 16-wide packet goes to the native width instead, one part per group of lanes
+// with a valid ray, each part copied in and its results copied back.
+template <class Small, class Large>
+void copy_ray_lanes(Small& to, const Large& from, int first, int width) {
+  for (int i = 0; i < width; ++i) {
+    const int j = first + i;
+    to.org_x[i] = from.org_x[j], to.org_y[i] = from.org_y[j], to.org_z[i] = from.org_z[j];
+    to.tnear[i] = from.tnear[j];
+    to.dir_x[i] = from.dir_x[j], to.dir_y[i] = from.dir_y[j], to.dir_z[i] = from.dir_z[j];
+    to.time[i] = from.time[j];
+    to.tfar[i] = from.tfar[j];
+    to.mask[i] = from.mask[j], to.id[i] = from.id[j], to.flags[i] = from.flags[j];
+  }
+}
+
+bool any_valid(const int* valid, int count) {
+  for (int i = 0; i < count; ++i)
+    if (valid[i]) return true;
+  return false;
+}
+
+template <int Width, class Packet, class Call>
+void occluded_by_parts(const int* valid, RTCRay16& rays, Call&& call) {
+  for (int first = 0; first < 16; first += Width) {
+    if (!any_valid(valid + first, Width)) continue;
+    alignas(64) Packet part;
+    copy_ray_lanes(part, rays, first, Width);
+    call(valid + first, part);
+    for (int i = 0; i < Width; ++i) rays.tfar[first + i] = part.tfar[i];
+  }
+}
+
+template <int Width, class Packet, class Call>
+void intersect_by_parts(const int* valid, RTCRayHit16& rays, Call&& call) {
+  for (int first = 0; first < 16; first += Width) {
+    if (!any_valid(valid + first, Width)) continue;
+    alignas(64) Packet part;
+    copy_ray_lanes(part.ray, rays.ray, first, Width);
+    for (int i = 0; i < Width; ++i) {
+      part.hit.geomID[i] = rays.hit.geomID[first + i];
+      part.hit.instID[0][i] = rays.hit.instID[0][first + i];
+    }
+    call(valid + first, part);
+    for (int i = 0; i < Width; ++i) {
+      const int j = first + i;
+      rays.ray.tfar[j] = part.ray.tfar[i];
+      rays.hit.Ng_x[j] = part.hit.Ng_x[i], rays.hit.Ng_y[j] = part.hit.Ng_y[i], rays.hit.Ng_z[j] = part.hit.Ng_z[i];
+      rays.hit.u[j] = part.hit.u[i], rays.hit.v[j] = part.hit.v[i];
+      rays.hit.primID[j] = part.hit.primID[i], rays.hit.geomID[j] = part.hit.geomID[i];
+      rays.hit.instID[0][j] = part.hit.instID[0][i];
+    }
+  }
+}
+
+}  // namespace
+
 void AccelState::intersect16(const int* valid, RTCRayHit16& rays, bool coherent) const {
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
   if (coherent) context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-  rtcIntersect16(valid, top_, &context, &rays);
+  switch (shared_->packet_width) {
+    case 16:
+      rtcIntersect16(valid, top_, &context, &rays);
+      return;
+    case 8:
+      intersect_by_parts<8, RTCRayHit8>(valid, rays, [&](const int* v, RTCRayHit8& part) {
+        rtcIntersect8(v, top_, &context, &part);
+      });
+      return;
+    default:
+      intersect_by_parts<4, RTCRayHit4>(valid, rays, [&](const int* v, RTCRayHit4& part) {
+        rtcIntersect4(v, top_, &context, &part);
+      });
+  }
 }
 
 void AccelState::intersect_stream(RTCRayHit* rays, unsigned count, bool coherent) const {
@@ -191,10 +266,24 @@ bool AccelState::occluded(const glm::vec3& origin, const glm::vec3& direction, f
   return ray.tfar < 0.0f;
 }
 
-void AccelState::occluded16(const int* valid, RTCRay16& rays) const {
+void AccelState::occluded16(const int* valid, RTCRay16& rays, bool coherent) const {
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
-  rtcOccluded16(valid, top_, &context, &rays);
+  if (coherent) context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  switch (shared_->packet_width) {
+    case 16:
+      rtcOccluded16(valid, top_, &context, &rays);
+      return;
+    case 8:
+      occluded_by_parts<8, RTCRay8>(valid, rays, [&](const int* v, RTCRay8& part) {
+        rtcOccluded8(v, top_, &context, &part);
+      });
+      return;
+    default:
+      occluded_by_parts<4, RTCRay4>(valid, rays, [&](const int* v, RTCRay4& part) {
+        rtcOccluded4(v, top_, &context, &part);
+      });
+  }
 }
 
 void AccelState::occluded_stream(RTCRay* rays, unsigned count) const {

@@ -81,7 +81,8 @@ class AccelState {
   // Shadow rays: true when anything lies on the segment (t_near, t_far).
   bool occluded(const glm::vec3& origin, const glm::vec3& direction, float t_near, float t_far) const;
   // Packets: on return rays.tfar[i] is -infinity for occluded lanes (Embree's convention).
-  void occluded16(const int* valid, RTCRay16& rays) const;
+  // `coherent`: the lanes start close together and point the same way (a tile's rays to one light).
+  void occluded16(const int* valid, RTCRay16& rays, bool coherent = false) const;
   // Streams of single rays: rays[i].tfar is -infinity where occluded.
   void occluded_stream(RTCRay* rays, unsigned count) const;
 
