@@ -13,7 +13,9 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 option(R2M_NATIVE "Optimise for this machine's CPU (-march=native)" ON)
 set(R2M_SANITIZE "" CACHE STRING "Comma-separated sanitizers (address,undefined or thread)")
 
-add_compile_options(-Wall -Wextra -Wpedantic -Wno-missing-field-initializers)
+# -Wno-psabi: 16-lane vectors (light::detail::Lanes16) cross only inline functions of one
+# build, so GCC's note that their calling convention differs without AVX-512 does not apply.
+add_compile_options(-Wall -Wextra -Wpedantic -Wno-missing-field-initializers -Wno-psabi)
 if(R2M_NATIVE)
   add_compile_options(-march=native)
 endif()

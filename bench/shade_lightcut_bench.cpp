@@ -208,6 +208,20 @@ void packets_against_single_rays(const shade::fixture::Frame& frame, const light
     packet_rays += cut.shadow_rays;
   });
   const double packet_ms = ms_since(start), packet_cpu_ms = cpu_ms() - cpu_start;
+  // The same cuts chosen by frontier search over 4x4 tiles (shade::TileLightcut), as the
+  // per-pixel shaders run them.
+  std::vector<glm::vec3> tiles(gbuffer.pixel_count(), glm::vec3(0.0f));
+  std::vector<float> tile_cuts(gbuffer.pixel_count(), 0.0f);
+  start = Clock::now();
+  cpu_start = cpu_ms();
+  const shade::ShadingStatistics tile_statistics =
+      shade::lightcut_pixels({frame.accel.get(), &gbuffer, &tree, options, offset, thresholds, {}}, tiles, tile_cuts);
+  const double tile_ms = ms_since(start), tile_cpu_ms = cpu_ms() - cpu_start;
+  std::printf("  tiles of 4x4, frontier search: %.0f ms (cpu %.0f ms, %.0f rays, mean cut %.1f, %.2f walks per tile): "
+              "x%.2f over the packets\n",
+              tile_ms, tile_cpu_ms, static_cast<double>(tile_statistics.shadow_rays), tile_statistics.mean_cut_size(),
+              16.0 * static_cast<double>(tile_statistics.walks) / std::max<double>(1, tile_statistics.shading_points),
+              packet_cpu_ms / tile_cpu_ms);
   double largest_difference = 0;
   for (std::size_t i : pixels)
     largest_difference = std::max<double>(largest_difference, std::abs(image::luminance(packets[i]) -

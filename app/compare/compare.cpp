@@ -45,6 +45,8 @@ const std::vector<Column>& columns() {
       {"cut", "mean_cut_size", [](const RunMeasurement& r) { return number(r.mean_cut_size, 1); }},
       {"rel thr", "mean_relative_threshold", [](const RunMeasurement& r) { return percent(r.mean_relative_threshold, 1); }},
       {"outliers", "outlier_fraction", [](const RunMeasurement& r) { return percent(r.outlier_fraction, 2); }},
+      {"err/dY p50", "error_ratio_p50", [](const RunMeasurement& r) { return number(r.ratio_p50, 2); }},
+      {"err/dY p99", "error_ratio_p99", [](const RunMeasurement& r) { return number(r.ratio_p99, 2); }},
   };
   return list;
 }

@@ -173,6 +173,7 @@ void measure_against(RunMeasurement& run, const RunMeasurement& truth, int skip_
   double luma_error = 0, luminance_error = 0, truth_luminance = 0;
   std::size_t luma_pixels = 0, luminance_pixels = 0, threshold_pixels = 0, outliers = 0;
   run.ratio_histogram.assign(ratio_bins, 0.0);
+  std::vector<float> ratios;
   run.frame_render_psnr.clear();
   std::map<int, std::vector<float>> truth_luma_by_frame;
   for (std::size_t position = 0; position < run.frame_indices.size(); ++position) {
@@ -206,6 +207,7 @@ void measure_against(RunMeasurement& run, const RunMeasurement& truth, int skip_
       const double ratio = std::fabs(y->pixels[i] - y_truth->pixels[i]) / t;
       ++threshold_pixels;
       if (ratio > 1.0) ++outliers;
+      ratios.push_back(static_cast<float>(ratio));
       // A threshold of a few denormals makes the ratio overflow an int: clamp before converting.
       run.ratio_histogram[static_cast<int>(std::min<double>(ratio_bins - 1, ratio / ratio_bin_width))] += 1;
     }
@@ -217,6 +219,15 @@ void measure_against(RunMeasurement& run, const RunMeasurement& truth, int skip_
   if (luminance_pixels && truth_luminance > 0)
     run.luminance_rmse_relative = std::sqrt(luminance_error / luminance_pixels) / (truth_luminance / luminance_pixels);
   if (threshold_pixels) run.outlier_fraction = static_cast<double>(outliers) / threshold_pixels;
+  if (!ratios.empty()) {
+    const auto percentile = [&](double p) {
+      const auto at = ratios.begin() + static_cast<std::ptrdiff_t>(p * static_cast<double>(ratios.size() - 1));
+      std::nth_element(ratios.begin(), at, ratios.end());
+      return static_cast<double>(*at);
+    };
+    run.ratio_p50 = percentile(0.50);
+    run.ratio_p99 = percentile(0.99);
+  }
 
   // Coded frames, both videos decoded the same way.
   run.frame_coded_psnr.clear();

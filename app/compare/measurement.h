@@ -66,6 +66,10 @@ struct RunMeasurement {
   double coded_vs_truth_psnr = not_measured;  // decoded luma against the uncoded ground truth
   double coded_vs_truth_rmse = not_measured;
   double outlier_fraction = not_measured;     // |Y - Y_truth| > threshold, over pixels with a threshold
+  // Percentiles of |Y - Y_truth| / threshold over the same pixels: how much of its budget a
+  // pixel spends (a rule that hoards its budget has a small p99 as surely as one that
+  // overspends has outliers).
+  double ratio_p50 = not_measured, ratio_p99 = not_measured;
   std::vector<double> frame_render_psnr;
   std::vector<double> frame_coded_psnr;
   std::vector<double> ratio_histogram;  // ratio_bins counts of |Y - Y_truth| / threshold

@@ -184,9 +184,10 @@ bool any_valid(const int* valid, int count) {
   return false;
 }
 
-template <int Width, class Packet, class Call>
-void occluded_by_parts(const int* valid, RTCRay16& rays, Call&& call) {
-  for (int first = 0; first < 16; first += Width) {
+template <int Width, class Packet, class Large, class Call>
+void occluded_by_parts(const int* valid, Large& rays, Call&& call) {
+  constexpr int size = sizeof(rays.tfar) / sizeof(rays.tfar[0]);
+  for (int first = 0; first < size; first += Width) {
     if (!any_valid(valid + first, Width)) continue;
     alignas(64) Packet part;
     copy_ray_lanes(part, rays, first, Width);
@@ -284,6 +285,17 @@ void AccelState::occluded16(const int* valid, RTCRay16& rays, bool coherent) con
         rtcOccluded4(v, top_, &context, &part);
       });
   }
+}
+
+void AccelState::occluded8(const int* valid, RTCRay8& rays, bool coherent) const {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  if (coherent) context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  if (shared_->packet_width >= 8) {
+    rtcOccluded8(valid, top_, &context, &rays);
+    return;
+  }
+  occluded_by_parts<4, RTCRay4>(valid, rays, [&](const int* v, RTCRay4& part) { rtcOccluded4(v, top_, &context, &part); });
 }
 
 void AccelState::occluded_stream(RTCRay* rays, unsigned count) const {

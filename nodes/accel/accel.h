@@ -83,6 +83,8 @@ class AccelState {
   // Packets: on return rays.tfar[i] is -infinity for occluded lanes (Embree's convention).
   // `coherent`: the lanes start close together and point the same way (a tile's rays to one light).
   void occluded16(const int* valid, RTCRay16& rays, bool coherent = false) const;
+  // Eight lanes, for machines whose native width is 8 (in parts of 4 where it is less).
+  void occluded8(const int* valid, RTCRay8& rays, bool coherent = false) const;
   // Streams of single rays: rays[i].tfar is -infinity where occluded.
   void occluded_stream(RTCRay* rays, unsigned count) const;
 

@@ -2,6 +2,7 @@ add_library(r2m_shade STATIC
   direct_lighting.cpp
   direct_light.cpp
   indirect_lighting.cpp
+  tile_lightcut.cpp
   irradiance_cache.cpp
   shading_outputs.cpp
   cached_indirect.cpp

@@ -72,6 +72,8 @@ class CachedIndirect : public graph::Node {
         max_cut_(static_cast<std::uint32_t>(setup.parameters.integer("max_cut"))),
         relative_threshold_(static_cast<float>(setup.parameters.real("relative_threshold"))),
         stopping_(stopping_rule_named(setup.parameters.string("stopping"))),
+        error_scale_(static_cast<float>(setup.parameters.real("error_scale"))),
+        tile_(tile_named(setup.parameters.string("tile"))),
         min_distance_fraction_(static_cast<float>(setup.parameters.real("min_distance"))),
         bias_fraction_(static_cast<float>(setup.parameters.real("shadow_bias"))),
         reuse_(setup.parameters.boolean("reuse")),
@@ -93,7 +95,8 @@ class CachedIndirect : public graph::Node {
     light::LightcutOptions lightcut{.min_distance = min_distance_fraction_ * diagonal,
                                     .relative_threshold = relative_threshold_,
                                     .max_cut = max_cut_,
-                                    .stopping = stopping_};
+                                    .stopping = stopping_,
+                                    .error_scale = error_scale_};
     const float offset = bias_fraction_ * diagonal;
     const std::vector<float> thresholds = pixel_thresholds_from(map.get(), *gbuffer);
 
@@ -108,7 +111,8 @@ class CachedIndirect : public graph::Node {
     if (tree && !tree->empty()) {
       if (per_pixel_) {
         published = lightcut_pixels(
-            {accel.get(), gbuffer.get(), tree.get(), lightcut, offset, thresholds, direct_pixels, context.band()},
+            {accel.get(), gbuffer.get(), tree.get(), lightcut, offset, thresholds, direct_pixels, context.band(),
+             tile_},
             radiance->pixels, cut_sizes);
       } else {
         published = shade_cached(context, *accel, *gbuffer, *tree, lightcut, offset, thresholds, radiance->pixels,
@@ -167,6 +171,8 @@ class CachedIndirect : public graph::Node {
   std::uint32_t max_cut_;
   float relative_threshold_;
   light::StoppingRule stopping_;
+  float error_scale_;
+  PixelLightcutInputs::Tile tile_;
   float min_distance_fraction_;
   float bias_fraction_;
   bool reuse_;
@@ -204,6 +210,8 @@ const graph::NodeDescriptor& cached_indirect_descriptor() {
            {.name = "relative_threshold", .kind = graph::ParamKind::real, .default_value = "0.02", .min = 0, .max = 1,
             .doc = "the relative stopping rule where no threshold holds"},
            stopping_rule_parameter(),
+           error_scale_parameter(),
+           tile_parameter(),
            {.name = "min_distance", .kind = graph::ParamKind::real, .default_value = "0.01", .min = 0, .max = 1,
             .doc = "distance clamp as a fraction of the scene diagonal"},
            {.name = "shadow_bias", .kind = graph::ParamKind::real, .default_value = "1e-4", .min = 0, .max = 0.1,

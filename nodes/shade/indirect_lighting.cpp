@@ -8,6 +8,7 @@
 #include <oneapi/tbb/parallel_for.h>
 
 #include "nodes/image/images.h"
+#include "nodes/shade/tile_lightcut.h"
 
 namespace r2m::shade {
 
@@ -143,24 +144,73 @@ ShadingStatistics for_each_macroblock(const camera::GBuffer& gbuffer, graph::Row
 
 ShadingStatistics lightcut_pixels(const PixelLightcutInputs& inputs, std::span<glm::vec3> radiance,
                                   std::span<float> cut_sizes) {
-  oneapi::tbb::enumerable_thread_specific<LightcutWorkspace> workspaces;
   const camera::GBuffer& gbuffer = *inputs.gbuffer;
-  return for_each_macroblock(gbuffer, inputs.rows, [&](std::size_t pixel, ShadingStatistics& statistics) {
-    const float threshold = inputs.pixel_thresholds.empty() ? light::kRelativeThreshold
-                                                            : inputs.pixel_thresholds[pixel];
-    float outside_tree = image::luminance(radiance[pixel]);
-    if (!inputs.direct_radiance.empty()) outside_tree += image::luminance(inputs.direct_radiance[pixel]);
-    const light::LightcutResult cut =
-        surface_lightcut(*inputs.accel, *inputs.tree, shading_point(gbuffer, pixel), gbuffer.geometric_normal[pixel],
-                         inputs.options, threshold, inputs.ray_offset, std::max(outside_tree, 0.0f),
-                         workspaces.local());
-    radiance[pixel] += cut.radiance;
-    cut_sizes[pixel] = static_cast<float>(cut.cut_size);
-    ++statistics.shading_points;
-    statistics.cut_size_sum += cut.cut_size;
-    statistics.max_cut_size = std::max(statistics.max_cut_size, cut.cut_size);
-    statistics.shadow_rays += cut.shadow_rays;
+  const graph::RowBand rows = inputs.rows.clamped(gbuffer.height);
+  const int tile_width = std::clamp(inputs.tile.width, 1, 16);
+  const int tile_height = std::clamp(inputs.tile.height, 1, 16 / tile_width);
+  const int macroblocks_x = (gbuffer.width + 15) / 16;
+  const int first_row = rows.begin / 16;
+  const int macroblocks_y = (rows.end + 15) / 16 - first_row;
+  if (macroblocks_y <= 0) return {};
+  oneapi::tbb::enumerable_thread_specific<TileLightcut> workspaces;
+  std::vector<ShadingStatistics> per_macroblock(static_cast<std::size_t>(macroblocks_x) * macroblocks_y);
+  oneapi::tbb::parallel_for(0, macroblocks_x * macroblocks_y, [&](int macroblock) {
+    TileLightcut& cutter = workspaces.local();
+    ShadingStatistics& statistics = per_macroblock[static_cast<std::size_t>(macroblock)];
+    const int x0 = (macroblock % macroblocks_x) * 16, y0 = (first_row + macroblock / macroblocks_x) * 16;
+    const int x1 = std::min(x0 + 16, gbuffer.width), y1 = std::min({y0 + 16, gbuffer.height, rows.end});
+    TilePoints points;
+    TileCuts cuts;
+    std::array<std::size_t, kTileLanes> pixel_of_lane{};
+    // Where the previous tile's cuts ended: where to start this one's search (only its speed
+    // depends on it).
+    std::array<float, kTileLanes> neighbour{};
+    int count = 0;
+    // Cuts the points gathered so far (a tile, or as much of it as one vector holds).
+    const auto cut = [&] {
+      if (count == 0) return;
+      points.count = count;
+      cutter.evaluate(*inputs.accel, *inputs.tree, inputs.options, inputs.ray_offset, points, cuts);
+      for (int lane = 0; lane < count; ++lane) {
+        const std::size_t pixel = pixel_of_lane[lane];
+        radiance[pixel] += cuts.radiance[lane];
+        cut_sizes[pixel] = static_cast<float>(cuts.cut_size[lane]);
+        if (!inputs.frontiers.empty()) inputs.frontiers[pixel] = cuts.frontier[lane];
+        statistics.cut_size_sum += cuts.cut_size[lane];
+        statistics.max_cut_size = std::max(statistics.max_cut_size, cuts.cut_size[lane]);
+        neighbour[lane] = cuts.frontier[lane];
+      }
+      statistics.shading_points += static_cast<std::uint64_t>(count);
+      statistics.shadow_rays += cuts.shadow_rays;
+      statistics.walks += cuts.walks;
+      count = 0;
+    };
+    for (int ty = std::max(y0, rows.begin); ty < y1; ty += tile_height)
+      for (int tx = x0; tx < x1; tx += tile_width) {
+        for (int y = ty; y < std::min(ty + tile_height, y1); ++y)
+          for (int x = tx; x < std::min(tx + tile_width, x1); ++x) {
+            const std::size_t pixel = static_cast<std::size_t>(y) * gbuffer.width + x;
+            if (!gbuffer.hit(pixel)) continue;
+            float outside = image::luminance(radiance[pixel]);
+            if (!inputs.direct_radiance.empty()) outside += image::luminance(inputs.direct_radiance[pixel]);
+            points.position[count] = gbuffer.position[pixel];
+            points.shading_normal[count] = gbuffer.shading_normal[pixel];
+            points.geometric_normal[count] = gbuffer.geometric_normal[pixel];
+            points.albedo[count] = gbuffer.albedo[pixel];
+            points.threshold[count] =
+                inputs.pixel_thresholds.empty() ? light::kRelativeThreshold : inputs.pixel_thresholds[pixel];
+            points.outside[count] = std::max(outside, 0.0f);
+            const float previous = inputs.guesses.empty() ? 0.0f : inputs.guesses[pixel];
+            points.guess[count] = previous > 0.0f ? previous : neighbour[count];
+            pixel_of_lane[count++] = pixel;
+            if (count == kTileLanes) cut();
+          }
+        cut();
+      }
   });
+  ShadingStatistics total;
+  for (const ShadingStatistics& s : per_macroblock) total.add(s);
+  return total;
 }
 
 ShadingStatistics all_lights_pixels(const accel::AccelState& accel, const camera::GBuffer& gbuffer,

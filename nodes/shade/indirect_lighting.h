@@ -103,6 +103,7 @@ struct ShadingStatistics {
   std::uint64_t cut_size_sum = 0;    // integer sums: the same whatever the thread count
   std::uint32_t max_cut_size = 0;
   std::uint64_t shadow_rays = 0;
+  std::uint64_t walks = 0;  // tree walks of the tile lightcuts (search and shading)
   double mean_cut_size() const {
     return shading_points ? static_cast<double>(cut_size_sum) / static_cast<double>(shading_points) : 0.0;
   }
@@ -111,6 +112,7 @@ struct ShadingStatistics {
     cut_size_sum += other.cut_size_sum;
     max_cut_size = std::max(max_cut_size, other.max_cut_size);
     shadow_rays += other.shadow_rays;
+    walks += other.walks;
   }
 };
 
@@ -127,11 +129,21 @@ struct PixelLightcutInputs {
   // dynamic-object VPLs) it is the light outside the tree that the relative rule counts.
   std::span<const glm::vec3> direct_radiance;
   graph::RowBand rows;  // only these rows are shaded (a node rendering by band); default all
+  // The pixels refined together, within a macroblock: width x height ≤ 16. The image does not
+  // depend on it (a point's cut is its own), only the speed does.
+  struct Tile {
+    int width = 4, height = 4;
+  } tile;
+  // Per pixel, where its search may start (the previous frame's frontier carried along the
+  // motion; ≤ 0: none), and where each pixel's cut ended (empty: not kept).
+  std::span<const float> guesses;
+  std::span<float> frontiers;
 };
 
 // A lightcut at every hit pixel: `radiance` gets ρ/π·Σ (added), `cut_sizes` each pixel's cut.
 // The relative rule takes 2 % of the pixel's whole luminance: direct_radiance + what
-// `radiance` holds on entry + the cut's running estimate. One task per 16x16 macroblock.
+// `radiance` holds on entry + the cut's estimate. One task per 16x16 macroblock, whose tiles
+// are cut together (shade::TileLightcut).
 ShadingStatistics lightcut_pixels(const PixelLightcutInputs& inputs, std::span<glm::vec3> radiance,
                                   std::span<float> cut_sizes);
 

@@ -25,6 +25,7 @@
 #include "nodes/shade/lightcut_constant.h"
 #include "nodes/shade/shading_fixture.h"
 #include "nodes/shade/shading_outputs.h"
+#include "nodes/shade/tile_lightcut.h"
 #include "tests/test_support.h"
 
 namespace r2m::shade {
@@ -371,6 +372,106 @@ TEST(CachedIndirect, CacheAgreesWithPerPixelCuts) {
               "p98 %.4f\n", 100.0 * mean_relative, 100.0 * summary.within_fraction, summary.median, summary.p98);
   EXPECT_LT(mean_relative, 0.05);
   EXPECT_GT(summary.within_fraction, 0.6);
+}
+
+// A point's cut is chosen from its own bounds and threshold (tile_lightcut.h), so the image
+// is the same bit for bit whatever pixels share its tile and whatever thread ran it; the
+// search guesses only change how much walking the tiles do.
+TEST(TileLightcut, ImagesDoNotDependOnTheTileShapeOrTheThreads) {
+  const LitScene lit(cornell_box_static(), 48, 2000);
+  const camera::GBuffer& gbuffer = *lit.frame.gbuffer;
+  const float diagonal = scene_diagonal(*lit.frame.accel);
+  const auto direct = direct_radiance(lit);
+  const double level = mean_luminance(*with_direct(*run_shader(brute_force_descriptor(), lit), *direct));
+  // A map that varies across the tiles, with holes where the relative rule applies.
+  std::vector<float> thresholds(gbuffer.pixel_count());
+  for (std::size_t i = 0; i < thresholds.size(); ++i)
+    thresholds[i] = i % 13 == 0 ? light::kRelativeThreshold
+                                : static_cast<float>(level * (0.005 + 0.05 * static_cast<double>(i % 7) / 7.0));
+  for (const auto& [rule, name] : {std::pair{light::StoppingRule::cut_error, "cut_error"},
+                                   std::pair{light::StoppingRule::worst_cluster, "worst_cluster"}}) {
+    const auto render = [&](PixelLightcutInputs::Tile tile, std::span<const float> guesses) {
+      PixelLightcutInputs inputs{.accel = lit.frame.accel.get(),
+                                 .gbuffer = &gbuffer,
+                                 .tree = lit.tree.get(),
+                                 .options = {.min_distance = 0.01f * diagonal, .max_cut = 1000, .stopping = rule,
+                                             .error_scale = 2.0f},
+                                 .ray_offset = 1e-4f * diagonal,
+                                 .pixel_thresholds = thresholds,
+                                 .direct_radiance = direct->pixels};
+      inputs.tile = tile;
+      inputs.guesses = guesses;
+      std::vector<glm::vec3> radiance(gbuffer.pixel_count(), glm::vec3(0.0f));
+      std::vector<float> cut_sizes(gbuffer.pixel_count(), 0.0f);
+      const ShadingStatistics statistics = lightcut_pixels(inputs, radiance, cut_sizes);
+      return std::pair{radiance, statistics};
+    };
+    const auto [square, square_statistics] = render({4, 4}, {});
+    EXPECT_GT(square_statistics.mean_cut_size(), 5.0) << name;
+    std::vector<float> wrong_guesses(gbuffer.pixel_count());
+    for (std::size_t i = 0; i < wrong_guesses.size(); ++i) wrong_guesses[i] = static_cast<float>(level) * (i % 2 ? 1e-4f : 10.0f);
+    for (const auto& [shape, guesses] :
+         {std::pair{PixelLightcutInputs::Tile{16, 1}, std::span<const float>{}},
+          std::pair{PixelLightcutInputs::Tile{1, 1}, std::span<const float>{}},
+          std::pair{PixelLightcutInputs::Tile{8, 2}, std::span<const float>(wrong_guesses)}}) {
+      const auto [other, statistics] = render(shape, guesses);
+      EXPECT_EQ(0, std::memcmp(square.data(), other.data(), square.size() * sizeof(glm::vec3)))
+          << name << " tile " << shape.width << "x" << shape.height;
+      EXPECT_EQ(statistics.cut_size_sum, square_statistics.cut_size_sum) << name;
+      EXPECT_EQ(statistics.shadow_rays, square_statistics.shadow_rays) << name;
+    }
+    oneapi::tbb::global_control single(oneapi::tbb::global_control::max_allowed_parallelism, 1);
+    const auto [one_thread, statistics] = render({4, 4}, {});
+    EXPECT_EQ(0, std::memcmp(square.data(), one_thread.data(), square.size() * sizeof(glm::vec3))) << name;
+  }
+}
+
+// The frontier search finds the cut the heap walk of light::select_cut finds for the same rule,
+// up to one step of the threshold grid: never coarser than the heap's, never much larger.
+TEST(TileLightcut, CutsAreTheHeapWalksUpToOneGridStep) {
+  const LitScene lit(cornell_box_static(), 32, 2000);
+  const camera::GBuffer& gbuffer = *lit.frame.gbuffer;
+  const float diagonal = scene_diagonal(*lit.frame.accel);
+  const double level = mean_luminance(*run_shader(brute_force_descriptor(), lit));
+  const light::LightcutOptions options{.min_distance = 0.01f * diagonal, .max_cut = 1000,
+                                       .stopping = light::StoppingRule::cut_error, .error_scale = 1.5f};
+  TileLightcut cutter;
+  light::LightcutScratch scratch;
+  std::uint64_t tile_sum = 0, heap_sum = 0;
+  int points_compared = 0, coarser = 0;
+  for (std::size_t start = 0; start + kTileLanes <= gbuffer.pixel_count(); start += kTileLanes) {
+    TilePoints points;
+    std::size_t pixel_of[kTileLanes];
+    for (std::size_t i = start; i < start + kTileLanes; ++i) {
+      if (!gbuffer.hit(i)) continue;
+      const int lane = points.count++;
+      points.position[lane] = gbuffer.position[i];
+      points.shading_normal[lane] = gbuffer.shading_normal[i];
+      points.geometric_normal[lane] = gbuffer.geometric_normal[i];
+      points.albedo[lane] = gbuffer.albedo[i];
+      points.threshold[lane] = static_cast<float>(level * 0.002 * static_cast<double>(1 + i % 50));
+      pixel_of[lane] = i;
+    }
+    if (points.count == 0) continue;
+    TileCuts cuts;
+    cutter.evaluate(*lit.frame.accel, *lit.tree, options, 1e-4f * diagonal, points, cuts);
+    for (int lane = 0; lane < points.count; ++lane) {
+      const std::uint32_t heap_cut = light::select_cut(*lit.tree, shading_point(gbuffer, pixel_of[lane]), options,
+                                                       points.threshold[lane], scratch);
+      // Σ b² is summed in another order (and in double) by the heap walk: a cut whose sum
+      // sits on the threshold may fall either side.
+      if (cuts.cut_size[lane] < heap_cut) ++coarser;
+      tile_sum += cuts.cut_size[lane];
+      heap_sum += heap_cut;
+      ++points_compared;
+    }
+  }
+  std::printf("mean cut: frontier search %.2f, heap walk %.2f over %d points\n",
+              static_cast<double>(tile_sum) / points_compared, static_cast<double>(heap_sum) / points_compared,
+              points_compared);
+  EXPECT_GT(points_compared, 500);
+  EXPECT_LE(coarser, points_compared / 100);
+  EXPECT_LT(static_cast<double>(tile_sum), 1.3 * static_cast<double>(heap_sum));
 }
 
 TEST(IndirectShaders, DegenerateVplsStayFinite) {

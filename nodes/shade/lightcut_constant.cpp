@@ -54,6 +54,8 @@ class LightcutConstant : public graph::Node {
   explicit LightcutConstant(const graph::NodeSetup& setup)
       : relative_threshold_(static_cast<float>(setup.parameters.real("relative_threshold"))),
         stopping_(stopping_rule_named(setup.parameters.string("stopping"))),
+        error_scale_(static_cast<float>(setup.parameters.real("error_scale"))),
+        tile_(tile_named(setup.parameters.string("tile"))),
         max_cut_(static_cast<std::uint32_t>(setup.parameters.integer("max_cut"))),
         min_distance_fraction_(static_cast<float>(setup.parameters.real("min_distance"))),
         bias_fraction_(static_cast<float>(setup.parameters.real("shadow_bias"))) {}
@@ -68,7 +70,8 @@ class LightcutConstant : public graph::Node {
     const light::LightcutOptions options{.min_distance = min_distance_fraction_ * diagonal,
                                          .relative_threshold = relative_threshold_,
                                          .max_cut = max_cut_,
-                                    .stopping = stopping_};
+                                         .stopping = stopping_,
+                                         .error_scale = error_scale_};
     const float offset = bias_fraction_ * diagonal;
     auto radiance = std::make_shared<image::RadianceImage>(gbuffer->width, gbuffer->height);
     std::vector<float> cut_sizes(gbuffer->pixel_count(), 0.0f);
@@ -80,7 +83,7 @@ class LightcutConstant : public graph::Node {
     ShadingStatistics statistics;
     if (tree && !tree->empty())
       statistics = lightcut_pixels(
-          {accel.get(), gbuffer.get(), tree.get(), options, offset, {}, direct_pixels, context.band()},
+          {accel.get(), gbuffer.get(), tree.get(), options, offset, {}, direct_pixels, context.band(), tile_},
           radiance->pixels, cut_sizes);
     const graph::OutputFiles* files = context.files();
     const std::vector<float> steering =
@@ -97,6 +100,8 @@ class LightcutConstant : public graph::Node {
  private:
   float relative_threshold_;
   light::StoppingRule stopping_;
+  float error_scale_;
+  PixelLightcutInputs::Tile tile_;
   std::uint32_t max_cut_;
   float min_distance_fraction_;
   float bias_fraction_;
@@ -119,6 +124,9 @@ const graph::NodeDescriptor& lightcut_constant_descriptor() {
       .parameters = {{.name = "relative_threshold", .kind = graph::ParamKind::real, .default_value = "0.02",
                       .min = 0, .max = 1, .doc = "stop below this fraction of the running estimate"},
                      stopping_rule_parameter(),
+                     error_scale_parameter(),
+                     tile_parameter(),
+           tile_parameter(),
                      {.name = "max_cut", .kind = graph::ParamKind::integer, .default_value = "1000", .min = 1,
                       .max = 1000000, .doc = "most clusters in one cut"},
                      {.name = "min_distance", .kind = graph::ParamKind::real, .default_value = "0.01", .min = 0,

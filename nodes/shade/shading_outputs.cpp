@@ -46,6 +46,7 @@ void publish_cut_statistics(graph::Context& context, const ShadingStatistics& st
   context.counter("mean_cut_size", statistics.mean_cut_size());
   context.counter("max_cut_size", statistics.max_cut_size);
   context.counter("shadow_rays", static_cast<double>(statistics.shadow_rays + extra_shadow_rays));
+  if (statistics.walks) context.counter("tree_walks", static_cast<double>(statistics.walks));
   context.frame_stat("mean_cut_size", statistics.mean_cut_size());
   const graph::OutputFiles* files = context.files();
   if (!files) return;
@@ -75,6 +76,22 @@ graph::ParamSpec stopping_rule_parameter() {
   return {.name = "stopping", .kind = graph::ParamKind::choice, .default_value = "cut_error",
           .choices = {"cut_error", "worst_cluster"},
           .doc = "cut_error: the bounds' root-sum-square below ΔY; worst_cluster: Walter's, each bound below ΔY"};
+}
+
+graph::ParamSpec tile_parameter() {
+  return {.name = "tile", .kind = graph::ParamKind::choice, .default_value = "4x4",
+          .choices = {"4x4", "8x2", "16x1", "1x1"},
+          .doc = "pixels whose cuts are refined together (speed only: the image is the same)"};
+}
+
+PixelLightcutInputs::Tile tile_named(const std::string& name) {
+  const auto x = name.find('x');
+  return {std::stoi(name.substr(0, x)), std::stoi(name.substr(x + 1))};
+}
+
+graph::ParamSpec error_scale_parameter() {
+  return {.name = "error_scale", .kind = graph::ParamKind::real, .default_value = "1", .min = 0.1, .max = 100,
+          .doc = "the cut stops once its bound-based error is below error_scale x ΔY (the bounds overestimate)"};
 }
 
 light::StoppingRule stopping_rule_named(const std::string& name) {

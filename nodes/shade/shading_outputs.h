@@ -45,6 +45,11 @@ std::uint64_t add_dynamic_vpls(const accel::AccelState& accel, const camera::GBu
 // The `stopping` parameter of the lightcut shaders (light::StoppingRule), one spec for all.
 graph::ParamSpec stopping_rule_parameter();
 light::StoppingRule stopping_rule_named(const std::string& name);
+// The `tile` parameter: the pixels whose lightcuts are refined together (PixelLightcutInputs::Tile).
+graph::ParamSpec tile_parameter();
+PixelLightcutInputs::Tile tile_named(const std::string& name);
+// The `error_scale` parameter (light::LightcutOptions::error_scale), one spec for all.
+graph::ParamSpec error_scale_parameter();
 
 // The scene diagonal the distance clamp and ray offsets are fractions of.
 float scene_diagonal(const accel::AccelState& accel);
