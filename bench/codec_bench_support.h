@@ -76,6 +76,13 @@ class TimedMotion : public camera::MotionSource {
     seconds_ += seconds_since(start);
     return field;
   }
+  void toward_rows(int reference, int row_step, const camera::MotionSource* source,
+                   camera::SampledMotionField& field) const override {
+    const auto start = Clock::now();
+    const auto* timed = dynamic_cast<const TimedMotion*>(source);
+    inner_->toward_rows(reference, row_step, timed ? timed->inner_.get() : source, field);
+    seconds_ += seconds_since(start);
+  }
 
  private:
   std::shared_ptr<camera::MotionSource> inner_;

@@ -371,6 +371,62 @@ TEST(Motion, OcclusionFlagMarksTheDisoccludedStrip) {
   EXPECT_EQ(unchecked_strip_valid, strip);
 }
 
+// The encoder reads only the rows toward_rows computes; they must be the whole field's, bit for
+// bit, with and without the occlusion test, on a wide image that also sees past the box (sky
+// pixels, moved by the camera's rotation only), with the moving ball, and for a height that the
+// row step does not divide.
+TEST(Motion, SampledRowsAreTheWholeFieldsRows) {
+  const auto scene = scene::load_scene(source_dir() / "scenes/cornell-box.yaml");
+  const FrameClock clock{30.0, 0.0};
+  Renderer renderer(scene, 88, 70, clock);
+  const Rendered current = renderer.frame(33), reference = renderer.frame(30);
+  GBufferMotion motion(current.gbuffer, clock), reference_motion(reference.gbuffer, clock);
+  std::size_t background = 0;
+  for (std::size_t i = 0; i < current.gbuffer->pixel_count(); ++i) background += current.gbuffer->hit(i) ? 0 : 1;
+  ASSERT_GT(background, 0u);
+  SampledMotionField rows;  // one field for every request: its storage is resized and reused
+  for (const MotionSource* occlusion : {static_cast<const MotionSource*>(&reference_motion),
+                                        static_cast<const MotionSource*>(nullptr)}) {
+    const MotionField whole = motion.toward(30, occlusion);
+    for (int step : {8, 3, 1}) {
+      SCOPED_TRACE(testing::Message() << "row step " << step << (occlusion ? ", occlusion tested" : ""));
+      motion.toward_rows(30, step, occlusion, rows);
+      ASSERT_EQ(rows.row_step, step);
+      ASSERT_EQ(rows.rows(), (70 + step - 1) / step);
+      ASSERT_EQ(rows.dx.size(), static_cast<std::size_t>(88) * rows.rows());
+      EXPECT_EQ(rows.frame, 33);
+      EXPECT_EQ(rows.reference_frame, 30);
+      std::size_t invalid = 0;
+      for (int y = 0; y < 70; y += step) {
+        const std::size_t from = static_cast<std::size_t>(y) * 88, to = rows.at(y, 0);
+        EXPECT_EQ(std::memcmp(whole.dx.data() + from, rows.dx.data() + to, 88 * sizeof(float)), 0) << "row " << y;
+        EXPECT_EQ(std::memcmp(whole.dy.data() + from, rows.dy.data() + to, 88 * sizeof(float)), 0) << "row " << y;
+        EXPECT_EQ(std::memcmp(whole.valid.data() + from, rows.valid.data() + to, 88), 0) << "row " << y;
+        for (int x = 0; x < 88; ++x) invalid += rows.valid[to + x] ? 0 : 1;
+      }
+      if (occlusion && step == 1) {
+        EXPECT_GT(invalid, 0u);  // the ball uncovers the wall behind it
+      }
+    }
+  }
+  // A source that holds only whole fields answers the same rows through the fallback.
+  struct WholeFieldsOnly : MotionSource {
+    const GBufferMotion& inner;
+    explicit WholeFieldsOnly(const GBufferMotion& m) : inner(m) {}
+    int frame() const override { return inner.frame(); }
+    const std::vector<float>& view_depth() const override { return inner.view_depth(); }
+    MotionField toward(int reference_frame, const MotionSource* other) const override {
+      return inner.toward(reference_frame, other);
+    }
+  };
+  SampledMotionField fallback;
+  WholeFieldsOnly(motion).toward_rows(30, 8, &reference_motion, fallback);
+  motion.toward_rows(30, 8, &reference_motion, rows);
+  EXPECT_EQ(fallback.dx, rows.dx);
+  EXPECT_EQ(fallback.dy, rows.dy);
+  EXPECT_EQ(fallback.valid, rows.valid);
+}
+
 TEST(Motion, OffScreenPointsAreFlagged) {
   const auto scene = scene::load_scene(source_dir() / "scenes/cornell-box.yaml");
   const FrameClock clock{30.0, 0.0};

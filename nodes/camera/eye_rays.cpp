@@ -4,7 +4,9 @@
 // them natively, else 8 or 4), as streams, or one at a time for comparison; all modes give
 // bit-identical G-buffers (see eye_ray_tracing.h). The `motion` output answers the encoder's
 // requests for motion toward any other frame exactly, from this frame's G-buffer and the
-// cameras and transforms of both frames. Under mpirun it renders by band: the rows of
+// cameras and transforms of both frames, computed when asked and only for the pixels asked
+// for (the encoder asks for every eighth row; a whole field for nodes that want one). Under
+// mpirun it renders by band: the rows of
 // Context::band() (README "Distributed runs").
 //
 // | parameter       | type    | default | range                 | doc                                            |

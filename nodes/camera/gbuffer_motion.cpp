@@ -21,10 +21,26 @@ MotionField GBufferMotion::toward(int reference_frame, const MotionSource* refer
 
 void GBufferMotion::toward(int reference_frame, const MotionSource* reference, MotionField& field) const {
   const GBuffer& g = *gbuffer_;
-  const int width = g.width, height = g.height;
-  if (field.width != width || field.height != height) field = MotionField(width, height);
+  if (field.width != g.width || field.height != g.height) field = MotionField(g.width, g.height);
   field.frame = g.frame;
   field.reference_frame = reference_frame;
+  fill_rows(reference_frame, reference, 1, field.dx.data(), field.dy.data(), field.valid.data());
+}
+
+void GBufferMotion::toward_rows(int reference_frame, int row_step, const MotionSource* reference,
+                                SampledMotionField& field) const {
+  const GBuffer& g = *gbuffer_;
+  field.resize(g.width, g.height, row_step);
+  field.frame = g.frame;
+  field.reference_frame = reference_frame;
+  fill_rows(reference_frame, reference, row_step, field.dx.data(), field.dy.data(), field.valid.data());
+}
+
+void GBufferMotion::fill_rows(int reference_frame, const MotionSource* reference, int row_step, float* out_dx,
+                              float* out_dy, std::uint8_t* out_valid) const {
+  const GBuffer& g = *gbuffer_;
+  const int width = g.width, height = g.height;
+  const int rows = (height + row_step - 1) / row_step;
   const std::vector<float>* reference_depth = reference ? &reference->view_depth() : nullptr;
   if (reference_depth && reference_depth->size() != g.pixel_count())
     throw std::invalid_argument("reference MotionSource has a different resolution");
@@ -46,10 +62,12 @@ void GBufferMotion::toward(int reference_frame, const MotionSource* reference, M
     return std::abs(seen - depth) <= tolerance * depth;
   };
 
-  tbb::parallel_for(tbb::blocked_range<int>(0, height), [&](const tbb::blocked_range<int>& rows) {
-    for (int y = rows.begin(); y != rows.end(); ++y) {
+  tbb::parallel_for(tbb::blocked_range<int>(0, rows), [&](const tbb::blocked_range<int>& sampled) {
+    for (int row = sampled.begin(); row != sampled.end(); ++row) {
+      const int y = row * row_step;
       for (int x = 0; x < width; ++x) {
         const std::size_t i = static_cast<std::size_t>(y) * width + x;
+        const std::size_t out = static_cast<std::size_t>(row) * width + x;
         const glm::vec2 here(static_cast<float>(x) + 0.5f, static_cast<float>(y) + 0.5f);
         glm::vec2 there;
         float depth = 0.0f;
@@ -79,16 +97,16 @@ void GBufferMotion::toward(int reference_frame, const MotionSource* reference, M
           }
         }
         if (valid) {
-          field.dx[i] = there.x - here.x;
-          field.dy[i] = there.y - here.y;
+          out_dx[out] = there.x - here.x;
+          out_dy[out] = there.y - here.y;
         } else {
           // Off-screen or hidden: the displacement is still exact where it exists (behind the
           // camera it does not), so keep it when finite for the encoder's candidate search.
           const bool finite = depth > 0.0f && std::isfinite(there.x) && std::isfinite(there.y);
-          field.dx[i] = finite ? there.x - here.x : 0.0f;
-          field.dy[i] = finite ? there.y - here.y : 0.0f;
+          out_dx[out] = finite ? there.x - here.x : 0.0f;
+          out_dy[out] = finite ? there.y - here.y : 0.0f;
         }
-        field.valid[i] = valid ? 1 : 0;
+        out_valid[out] = valid ? 1 : 0;
       }
     }
   });

@@ -32,9 +32,17 @@ class GBufferMotion final : public MotionSource {
 
   // The same, into a caller's field (reused across frames: no allocation once sized).
   void toward(int reference_frame, const MotionSource* reference, MotionField& field) const;
+  // Only the sampled rows' pixels are projected: a row step of 8 costs an eighth of toward().
+  void toward_rows(int reference_frame, int row_step, const MotionSource* reference,
+                   SampledMotionField& field) const override;
   const GBuffer& gbuffer() const { return *gbuffer_; }
 
  private:
+  // Motion of image rows 0, row_step, 2 row_step, ... into consecutive rows of dx, dy and valid:
+  // one computation behind the whole and the sampled field, so their values agree bit for bit.
+  void fill_rows(int reference_frame, const MotionSource* reference, int row_step, float* dx, float* dy,
+                 std::uint8_t* valid) const;
+
   std::shared_ptr<const GBuffer> gbuffer_;
   FrameClock clock_;
   float depth_tolerance_;

@@ -180,6 +180,14 @@ double luma_psnr(const image::YuvFrame& source, const Frame& reconstruction) {
 
 // ---------------------------------------------------------------------------------------
 
+// Rows of the renderer's motion that summarise a macroblock: its rows 0 and 8. The renderer's
+// vectors are smooth at that scale. Every other row gave the same candidates (bits to 0.01 %)
+// as every row on the rendered Cornell box, Sponza and Sibenik sequences (codec_rendered_bench),
+// every fourth and every eighth row the same BD-rate to 0.1 % (-19.8, -8.6 and -16.0 % against
+// FFmpeg's EPZS at 300 frames); every eighth was 3-4 % faster in the whole encoder than every
+// fourth. Only these rows are asked of the renderer, which computes no others.
+constexpr int kMotionRowStep = 8;
+
 struct MotionVector {
   int x = 0;  // half-pel units
   int y = 0;
@@ -305,8 +313,8 @@ struct MpegEncoder::Impl {
     char type = 'I';
     const Frame* forward_reference = nullptr;
     const Frame* backward_reference = nullptr;
-    const camera::MotionField* forward_field = nullptr;
-    const camera::MotionField* backward_field = nullptr;
+    const camera::SampledMotionField* forward_field = nullptr;
+    const camera::SampledMotionField* backward_field = nullptr;
     bool starts_gop = false;
     int gop_first_display = 0;
     bool backward_only = false;  // leading B-pictures of a closed GOP
@@ -337,7 +345,8 @@ struct MpegEncoder::Impl {
   int coded_count = 0;
   std::optional<Anchor> previous_anchor;
   std::vector<PendingFrame> waiting_b;
-  std::map<std::pair<int, int>, std::shared_ptr<const camera::MotionField>> field_cache;
+  std::map<std::pair<int, int>, std::shared_ptr<const camera::SampledMotionField>> field_cache;
+  Recycler<camera::SampledMotionField> field_pool;
   FrameRecycler frame_pool;
   Recycler<LumaDct> luma_dct_pool;
   EncoderStatistics statistics;
@@ -511,12 +520,21 @@ struct MpegEncoder::Impl {
     return map;
   }
 
-  const camera::MotionField* field_toward(const PendingFrame& frame, const Anchor& reference) {
+  const camera::SampledMotionField* field_toward(const PendingFrame& frame, const Anchor& reference) {
     if (!frame.motion) return nullptr;
     const auto key = std::make_pair(frame.display, reference.display);
     auto found = field_cache.find(key);
     if (found == field_cache.end()) {
-      auto field = std::make_shared<const camera::MotionField>(frame.motion->toward(reference.display, reference.motion.get()));
+      std::shared_ptr<camera::SampledMotionField> field =
+          field_pool.get([] { return std::make_shared<camera::SampledMotionField>(); });
+      frame.motion->toward_rows(reference.display, kMotionRowStep, reference.motion.get(), *field);
+      // summarise_field reads the rows it asked for by their position in these arrays.
+      const std::size_t samples = static_cast<std::size_t>(field->width) * field->rows();
+      if (field->row_step != kMotionRowStep || field->dx.size() != samples || field->dy.size() != samples ||
+          field->valid.size() != samples)
+        throw std::invalid_argument("MpegEncoder: the motion of frame " + std::to_string(frame.display) + " toward " +
+                                    std::to_string(reference.display) + " is not every " +
+                                    std::to_string(kMotionRowStep) + "th row of the picture");
       found = field_cache.emplace(key, std::move(field)).first;
     }
     return found->second.get();
@@ -788,7 +806,7 @@ int value_of_rank(int* values, int count, int rank, int low, int high) {
   return values[rank];
 }
 
-FieldSummary summarise_field(const camera::MotionField& field, int mb_x, int mb_y) {
+FieldSummary summarise_field(const camera::SampledMotionField& field, int mb_x, int mb_y) {
   alignas(32) std::array<int, 256> xs, ys;
   alignas(32) std::array<std::uint8_t, 256> valid;
   int pixels = 0, count = 0;
@@ -807,14 +825,8 @@ FieldSummary summarise_field(const camera::MotionField& field, int mb_x, int mb_
 #else
   const bool whole_rows = false;
 #endif
-  // Rows 0 and 8 of the macroblock: the renderer's vectors are smooth at that scale. Every
-  // other row gave the same candidates (bits to 0.01 %) as every row on the rendered Cornell
-  // box, Sponza and Sibenik sequences (codec_rendered_bench), every fourth and every eighth
-  // row the same BD-rate to 0.1 % (-19.8, -8.6 and -16.0 % against FFmpeg's EPZS at 300
-  // frames); every eighth was 3-4 % faster in the whole encoder than every fourth.
-  constexpr int kRowStep = 8;
-  for (int y = mb_y * 16; y < y_end; y += kRowStep) {
-    const std::size_t row = static_cast<std::size_t>(y) * field.width + x_begin;
+  for (int y = mb_y * 16; y < y_end; y += kMotionRowStep) {
+    const std::size_t row = static_cast<std::size_t>(y / kMotionRowStep) * field.width + x_begin;
     const float* dx = field.dx.data() + row;
     const float* dy = field.dy.data() + row;
     const std::uint8_t* flags = field.valid.data() + row;
@@ -1151,7 +1163,7 @@ class PictureCoder {
 
   PictureCoder(const Context& context, char type, const Frame& source, const LumaDct* source_dct,
                const Frame* forward_reference, const Frame* backward_reference,
-               const camera::MotionField* forward_field, const camera::MotionField* backward_field,
+               const camera::SampledMotionField* forward_field, const camera::SampledMotionField* backward_field,
                const std::vector<int>& macroblock_qscale, bool minimal, std::shared_ptr<Frame> reconstruction)
       : c_(context),
         type_(type),
@@ -1251,7 +1263,7 @@ class PictureCoder {
   }
 
   // Best vector toward one reference among the renderer-derived candidates.
-  MotionVector best_vector(const Frame& reference, const camera::MotionField* field, int mb_x, int mb_y,
+  MotionVector best_vector(const Frame& reference, const camera::SampledMotionField* field, int mb_x, int mb_y,
                            bool backward, int& best_cost) {
     // One macroblock's bounds for all its candidates and probes.
     MotionVector low, high;
@@ -1926,8 +1938,8 @@ class PictureCoder {
   const LumaDct* source_dct_;  // null: transform intra luma here
   const Frame* forward_reference_;
   const Frame* backward_reference_;
-  const camera::MotionField* forward_field_;
-  const camera::MotionField* backward_field_;
+  const camera::SampledMotionField* forward_field_;
+  const camera::SampledMotionField* backward_field_;
   const std::vector<int>& macroblock_qscale_;
   bool minimal_;
   std::shared_ptr<Frame> reconstruction_;

@@ -2,7 +2,9 @@
 // render2mpeg's own MPEG-2 (ISO/IEC 13818-2 MP@ML/H-14/HL, 4:2:0, progressive frame
 // pictures) and MPEG-1 (ISO/IEC 11172-2, I and P pictures) video encoder. It does no motion
 // search: per macroblock it derives a few candidate vectors from the renderer's exact
-// per-pixel motion toward each reference picture and picks by SAD on the reconstruction.
+// per-pixel motion toward each reference picture and picks by SAD on the reconstruction. It
+// asks the renderer for that motion only at the rows it summarises (every eighth), once per
+// picture and reference.
 //
 // Frames are pushed in display order; coded pictures come out in coded order (B-pictures
 // wait for their next anchor). The luma DCT of each pushed frame is returned at once, for

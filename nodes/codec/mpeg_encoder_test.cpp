@@ -376,7 +376,30 @@ TEST(MpegEncoder, RendererMotionBeatsZeroMotionAndUsesInterMacroblocks) {
   EXPECT_GT(psnr_exact, psnr_zero - 0.5 * exact.pictures.size());
 }
 
-TEST(MpegEncoder, MotionFieldsAreRequestedOncePerPictureAndReference) {
+// The renderer computes motion only where the encoder reads it: the encoder asks for sampled
+// rows, never for a whole field, once per picture and reference picture.
+class RowRequests : public camera::MotionSource {
+ public:
+  explicit RowRequests(std::shared_ptr<const camera::MotionSource> inner) : inner_(std::move(inner)) {}
+  int frame() const override { return inner_->frame(); }
+  const std::vector<float>& view_depth() const override { return inner_->view_depth(); }
+  camera::MotionField toward(int reference_frame, const camera::MotionSource* reference) const override {
+    ADD_FAILURE() << "the encoder asked frame " << frame() << " for its whole field toward " << reference_frame;
+    return inner_->toward(reference_frame, reference);
+  }
+  void toward_rows(int reference_frame, int row_step, const camera::MotionSource* reference,
+                   camera::SampledMotionField& field) const override {
+    ++requests;
+    EXPECT_EQ(row_step, 8);
+    inner_->toward_rows(reference_frame, row_step, reference, field);
+  }
+  mutable int requests = 0;
+
+ private:
+  std::shared_ptr<const camera::MotionSource> inner_;
+};
+
+TEST(MpegEncoder, MotionRowsAreRequestedOncePerPictureAndReference) {
   EncoderSettings settings = base_settings(64, 48);
   settings.gop_size = 12;
   settings.anchor_distance = 3;
@@ -384,9 +407,9 @@ TEST(MpegEncoder, MotionFieldsAreRequestedOncePerPictureAndReference) {
   sequence.width = 64;
   sequence.height = 48;
   MpegEncoder encoder(settings);
-  std::vector<std::shared_ptr<testing::SyntheticSequence::Motion>> sources;
+  std::vector<std::shared_ptr<RowRequests>> sources;
   for (int frame = 0; frame < 7; ++frame) {
-    sources.push_back(sequence.motion(frame));
+    sources.push_back(std::make_shared<RowRequests>(sequence.motion(frame)));
     encoder.push(frame, sequence.render(frame), sources.back());
   }
   encoder.flush();
