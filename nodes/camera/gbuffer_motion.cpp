@@ -49,9 +49,16 @@ void GBufferMotion::fill_rows(int reference_frame, const MotionSource* reference
   // A steered camera is not in the scene: the reference frame's camera is the one its own
   // scene_source recorded. A frame not recorded (not started yet, or past the feed's history)
   // has no camera to project with; this frame's own camera then gives zero camera motion.
-  const scene::CameraState camera =
-      g.camera_feed ? g.camera_feed->recorded(reference_frame).value_or(g.camera) : state.camera;
+  const scene::CameraProjection camera(
+      g.camera_feed ? g.camera_feed->recorded(reference_frame).value_or(g.camera) : state.camera, width, height);
+  const scene::CameraProjection own_camera(g.camera, width, height);
+  const glm::vec3 reference_position = camera.camera().position;
   const float tolerance = depth_tolerance_;
+  // Per object, its transform into the reference frame, or null for a static object (its
+  // mesh space is world space).
+  std::vector<const glm::mat4*> transform_of(g.scene->objects.size(), nullptr);
+  for (std::size_t object = 0; object < transform_of.size(); ++object)
+    if (g.scene->objects[object].dynamic) transform_of[object] = &state.object_transforms[object];
 
   // Visible in the reference frame if the pixel it lands in saw a surface at (nearly) this
   // depth. Only that pixel: accepting any of its neighbours would pass the one-pixel rim of a
@@ -73,16 +80,15 @@ void GBufferMotion::fill_rows(int reference_frame, const MotionSource* reference
         float depth = 0.0f;
         bool valid;
         if (g.hit(i)) {
-          const std::uint32_t object = g.object_id[i];
-          const glm::vec3 world = g.scene->objects[object].dynamic
-                                      ? glm::vec3(state.object_transforms[object] * glm::vec4(g.object_position[i], 1.0f))
-                                      : g.object_position[i];
-          there = camera.project(world, width, height, &depth);
+          const glm::mat4* transform = transform_of[g.object_id[i]];
+          const glm::vec3 world =
+              transform ? glm::vec3(*transform * glm::vec4(g.object_position[i], 1.0f)) : g.object_position[i];
+          there = camera.project(world, &depth);
           valid = depth > 0.0f;
         } else {
           // A point at infinity along this pixel's ray: only the camera's rotation moves it.
-          const glm::vec3 direction = g.camera.ray_direction(here.x, here.y, width, height);
-          there = camera.project(camera.position + direction, width, height, &depth);
+          const glm::vec3 direction = own_camera.ray_direction(here.x, here.y);
+          there = camera.project(reference_position + direction, &depth);
           valid = depth > 0.0f;
           depth = std::numeric_limits<float>::infinity();
         }
