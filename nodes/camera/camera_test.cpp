@@ -427,6 +427,56 @@ TEST(Motion, SampledRowsAreTheWholeFieldsRows) {
   EXPECT_EQ(fallback.valid, rows.valid);
 }
 
+// GBufferMotion computes eight pixels at a time where the CPU has the vector lanes; each must
+// have the bits of the rule applied to that pixel alone with CameraState::project (here on a
+// width with a remainder past the last full group of eight, and with the moving ball).
+TEST(Motion, VectorLanesGiveThePerPixelBits) {
+  const auto scene = scene::load_scene(source_dir() / "scenes/cornell-box.yaml");
+  const FrameClock clock{30.0, 0.0};
+  const int width = 90, height = 70;
+  Renderer renderer(scene, width, height, clock);
+  const Rendered current = renderer.frame(33), reference = renderer.frame(30);
+  GBufferMotion motion(current.gbuffer, clock, 0.02f), reference_motion(reference.gbuffer, clock, 0.02f);
+  const MotionField field = motion.toward(30, &reference_motion);
+  const GBuffer& g = *current.gbuffer;
+  const scene::SceneState state = scene->state_at(clock.time_of(30));
+  const std::vector<float>& seen = reference.gbuffer->view_depth;
+  std::size_t checked_moving = 0, checked_background = 0, hidden = 0;
+  for (int y = 0; y < height; ++y)
+    for (int x = 0; x < width; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * width + x;
+      const glm::vec2 here(static_cast<float>(x) + 0.5f, static_cast<float>(y) + 0.5f);
+      glm::vec3 world;
+      if (!g.hit(i)) {
+        world = state.camera.position + g.camera.ray_direction(here.x, here.y, width, height);
+        ++checked_background;
+      } else if (scene->objects[g.object_id[i]].dynamic) {
+        world = glm::vec3(state.object_transforms[g.object_id[i]] * glm::vec4(g.object_position[i], 1.0f));
+        ++checked_moving;
+      } else {
+        world = g.object_position[i];
+      }
+      float depth = 0.0f;
+      const glm::vec2 there = state.camera.project(world, width, height, &depth);
+      bool valid = depth > 0.0f;
+      if (!g.hit(i)) depth = std::numeric_limits<float>::infinity();
+      valid = valid && there.x >= 0.0f && there.x < width && there.y >= 0.0f && there.y < height;
+      if (valid) {
+        const float there_depth = seen[static_cast<std::size_t>(there.y) * width + static_cast<std::size_t>(there.x)];
+        valid = std::isinf(depth) ? std::isinf(there_depth) : std::abs(there_depth - depth) <= 0.02f * depth;
+        hidden += valid ? 0 : 1;
+      }
+      const bool finite = depth > 0.0f && std::isfinite(there.x) && std::isfinite(there.y);
+      const float dx = valid || finite ? there.x - here.x : 0.0f, dy = valid || finite ? there.y - here.y : 0.0f;
+      ASSERT_EQ(field.valid[i], valid ? 1 : 0) << "pixel " << x << ", " << y;
+      ASSERT_EQ(std::memcmp(&field.dx[i], &dx, sizeof dx), 0) << "pixel " << x << ", " << y << ": " << field.dx[i] << " " << dx;
+      ASSERT_EQ(std::memcmp(&field.dy[i], &dy, sizeof dy), 0) << "pixel " << x << ", " << y << ": " << field.dy[i] << " " << dy;
+    }
+  EXPECT_GT(checked_moving, 50u);
+  EXPECT_GT(checked_background, 50u);
+  EXPECT_GT(hidden, 0u);
+}
+
 TEST(Motion, OffScreenPointsAreFlagged) {
   const auto scene = scene::load_scene(source_dir() / "scenes/cornell-box.yaml");
   const FrameClock clock{30.0, 0.0};

@@ -362,52 +362,6 @@ CameraState CameraState::look_at(const glm::vec3& position, const glm::vec3& tar
   return camera;
 }
 
-namespace {
-
-// One definition of the arithmetic behind CameraState's and CameraProjection's members, so
-// that both give the same bits.
-float tangent_of_half(float fov_y) { return std::tan(0.5f * fov_y); }
-float aspect_of(int width, int height) { return static_cast<float>(width) / static_cast<float>(height); }
-
-inline glm::vec3 direction_through(const CameraState& c, float tan_half, float aspect, float px, float py, int width,
-                                   int height) {
-  const float x = (2.0f * px / static_cast<float>(width) - 1.0f) * tan_half * aspect;
-  const float y = (1.0f - 2.0f * py / static_cast<float>(height)) * tan_half;
-  return c.forward + x * c.right + y * c.up;
-}
-
-inline glm::vec2 image_point(const CameraState& c, float tan_half, float aspect, const glm::vec3& world, int width,
-                             int height, float* depth) {
-  const glm::vec3 d = world - c.position;
-  const float z = glm::dot(d, c.forward);
-  if (depth) *depth = z;
-  const float x = glm::dot(d, c.right) / (z * tan_half * aspect);
-  const float y = glm::dot(d, c.up) / (z * tan_half);
-  return {0.5f * (x + 1.0f) * static_cast<float>(width), 0.5f * (1.0f - y) * static_cast<float>(height)};
-}
-
-}  // namespace
-
-glm::vec3 CameraState::ray_direction(float px, float py, int width, int height) const {
-  return direction_through(*this, tangent_of_half(fov_y), aspect_of(width, height), px, py, width, height);
-}
-
-glm::vec2 CameraState::project(const glm::vec3& world, int width, int height, float* depth) const {
-  return image_point(*this, tangent_of_half(fov_y), aspect_of(width, height), world, width, height, depth);
-}
-
-CameraProjection::CameraProjection(const CameraState& camera, int width, int height)
-    : camera_(camera), width_(width), height_(height), tan_half_(tangent_of_half(camera.fov_y)),
-      aspect_(aspect_of(width, height)) {}
-
-glm::vec3 CameraProjection::ray_direction(float px, float py) const {
-  return direction_through(camera_, tan_half_, aspect_, px, py, width_, height_);
-}
-
-glm::vec2 CameraProjection::project(const glm::vec3& world, float* depth) const {
-  return image_point(camera_, tan_half_, aspect_, world, width_, height_, depth);
-}
-
 float CameraState::pixel_spread(int height) const {
   return 2.0f * std::tan(0.5f * fov_y) / static_cast<float>(height);
 }

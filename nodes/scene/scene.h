@@ -266,22 +266,6 @@ struct CameraState {
   float pixel_spread(int height) const;
 };
 
-// CameraState's projection and eye rays for one image size, with the per-camera terms (the
-// field of view's tangent, the aspect) computed once instead of per call: the same arithmetic
-// bit for bit, for loops over many pixels.
-class CameraProjection {
- public:
-  CameraProjection(const CameraState& camera, int width, int height);
-  const CameraState& camera() const { return camera_; }
-  glm::vec3 ray_direction(float px, float py) const;
-  glm::vec2 project(const glm::vec3& world, float* view_depth) const;
-
- private:
-  CameraState camera_;
-  int width_, height_;
-  float tan_half_, aspect_;
-};
-
 struct CameraPath {
   std::vector<CameraKey> keys;  // sorted by time, at least one
   Interpolation interpolation = Interpolation::catmull_rom;
