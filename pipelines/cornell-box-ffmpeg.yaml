@@ -1,6 +1,8 @@
-# The decoupled baseline: the default Cornell box pipeline with FFmpeg's mpeg2video encoder,
-# which searches for its own motion vectors, in place of mpeg_encode, which takes them from
-# the renderer. Same qscale (quantiser_scale) and GOP, so the two are compared at equal steps.
+# cornell-box-ffmpeg: the Cornell box's direct light alone (no VPLs, no indirect light) coded by
+# FFmpeg's mpeg2video, which searches for its own motion vectors: FFmpeg's encoder on rendered
+# frames in seconds per run, at the default pipeline's qscale (quantiser_scale) and GOP. It is
+# not the decoupled baseline of the coupled pipeline, which renders as the 2 % reference does:
+# that is cornell-box-decoupled.yaml.
 pipeline: cornell-box-ffmpeg
 scene: ../scenes/cornell-box.yaml
 frames: 60
@@ -13,7 +15,7 @@ nodes:
   eye:    {type: eye_rays, mode: packet}
   direct: {type: direct_light, area_samples: 64}
   frame:  {type: tonemap, exposure: 1.0, gamma: 2.2}
-  encode: {type: ffmpeg_encode, standard: mpeg2, qscale: 4, gop: {n: 12, m: 3}}
+  encode: {type: ffmpeg_encode, standard: mpeg2, qscale: 16, gop: {n: 12, m: 3}}
   out:    {type: mux, path: video.mpg}
 edges:
   - scene -> accel
