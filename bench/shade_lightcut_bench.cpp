@@ -21,6 +21,7 @@
 #include <sys/resource.h>
 
 #include <oneapi/tbb/enumerable_thread_specific.h>
+#include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/parallel_for.h>
 
 #include "graph/harness.h"
@@ -126,6 +127,9 @@ RawThroughput raw_occlusion(const accel::AccelState& accel, const camera::GBuffe
   return result;
 }
 
+bool tiles_only = false;
+float threshold_scale = 1.0f;  // the map below, times this
+
 struct ShaderRun {
   double ms = 0, cpu_ms = 0, mean_cut = 0, shadow_rays = 0;
   double records_new = -1;
@@ -177,7 +181,7 @@ void packets_against_single_rays(const shade::fixture::Frame& frame, const light
   mean_direct /= std::max<std::size_t>(1, direct.pixels.size());
   std::vector<float> thresholds(gbuffer.pixel_count());
   for (std::size_t i = 0; i < thresholds.size(); ++i)
-    thresholds[i] = 0.05f * image::luminance(direct.pixels[i]) + 0.01f * static_cast<float>(mean_direct);
+    thresholds[i] = threshold_scale * (0.05f * image::luminance(direct.pixels[i]) + 0.01f * static_cast<float>(mean_direct));
   std::vector<std::size_t> pixels;
   for (std::size_t i = 0; i < gbuffer.pixel_count(); ++i)
     if (gbuffer.hit(i)) pixels.push_back(i);
@@ -209,19 +213,32 @@ void packets_against_single_rays(const shade::fixture::Frame& frame, const light
   });
   const double packet_ms = ms_since(start), packet_cpu_ms = cpu_ms() - cpu_start;
   // The same cuts chosen by frontier search over 4x4 tiles (shade::TileLightcut), as the
-  // per-pixel shaders run them.
+  // per-pixel shaders run them: on one thread (CPU time is then the work's), best of three,
+  // first with no guesses, then starting from the first run's frontiers as a next frame would.
   std::vector<glm::vec3> tiles(gbuffer.pixel_count(), glm::vec3(0.0f));
   std::vector<float> tile_cuts(gbuffer.pixel_count(), 0.0f);
-  start = Clock::now();
-  cpu_start = cpu_ms();
-  const shade::ShadingStatistics tile_statistics =
-      shade::lightcut_pixels({frame.accel.get(), &gbuffer, &tree, options, offset, thresholds, {}}, tiles, tile_cuts);
-  const double tile_ms = ms_since(start), tile_cpu_ms = cpu_ms() - cpu_start;
-  std::printf("  tiles of 4x4, frontier search: %.0f ms (cpu %.0f ms, %.0f rays, mean cut %.1f, %.2f walks per tile): "
-              "x%.2f over the packets\n",
-              tile_ms, tile_cpu_ms, static_cast<double>(tile_statistics.shadow_rays), tile_statistics.mean_cut_size(),
-              16.0 * static_cast<double>(tile_statistics.walks) / std::max<double>(1, tile_statistics.shading_points),
-              packet_cpu_ms / tile_cpu_ms);
+  std::vector<float> ratios(gbuffer.pixel_count(), 0.0f), guesses;
+  for (int guessed = 0; guessed < 2; ++guessed) {
+    double best = 1e30;
+    shade::ShadingStatistics tile_statistics;
+    for (int repeat = 0; repeat < 3; ++repeat) {
+      oneapi::tbb::global_control one(oneapi::tbb::global_control::max_allowed_parallelism, 1);
+      std::fill(tiles.begin(), tiles.end(), glm::vec3(0.0f));
+      const double cpu_start = cpu_ms();
+      shade::PixelLightcutInputs inputs{frame.accel.get(), &gbuffer, &tree, options, offset, thresholds, {}};
+      inputs.guesses = guesses;
+      inputs.frontiers = ratios;
+      tile_statistics = shade::lightcut_pixels(inputs, tiles, tile_cuts);
+      best = std::min(best, cpu_ms() - cpu_start);
+    }
+    std::printf("  tiles of 4x4, frontier search, %s: cpu %.0f ms on one thread (%.0f rays, %.2f M rays per cpu-s, mean "
+                "cut %.1f, %.2f walks per 16 pixels)\n",
+                guessed ? "guessed from the last run" : "no guesses", best,
+                static_cast<double>(tile_statistics.shadow_rays),
+                static_cast<double>(tile_statistics.shadow_rays) / best / 1e3, tile_statistics.mean_cut_size(),
+                16.0 * static_cast<double>(tile_statistics.walks) / std::max<double>(1, tile_statistics.shading_points));
+    guesses = ratios;
+  }
   double largest_difference = 0;
   for (std::size_t i : pixels)
     largest_difference = std::max<double>(largest_difference, std::abs(image::luminance(packets[i]) -
@@ -278,6 +295,10 @@ void bench_scene(const std::string& name, const std::filesystem::path& scene_fil
       {"lightcut_constant (2 %)", &shade::lightcut_constant_descriptor(), {}},
       {"lightcut_constant, Walter's rule", &shade::lightcut_constant_descriptor(), {{"stopping", "worst_cluster"}}},
   };
+  if (tiles_only) {
+    packets_against_single_rays(frame, *tree, *direct);
+    return;
+  }
   std::printf("  %-34s %10s %10s %10s %12s %12s %10s\n", "shader (2 % rule, no map)", "ms", "cpu ms", "mean cut",
               "shadow rays", "M rays/s", "records");
   double reference_ms = 0;
@@ -298,6 +319,9 @@ void bench_scene(const std::string& name, const std::filesystem::path& scene_fil
 int main(int argc, char** argv) {
   const int size = argc > 1 ? std::atoi(argv[1]) : 512;
   const int repeats = argc > 2 ? std::atoi(argv[2]) : 1;
+  // "tiles": only the frontier-search timing on the Cornell box (a quick check of the walker).
+  tiles_only = argc > 3 && std::string(argv[3]) == "tiles";
+  if (argc > 4) threshold_scale = static_cast<float>(std::atof(argv[4]));
   std::printf("shade_lightcut_bench on %s, %u hardware threads\n", cpu_model().c_str(),
               std::thread::hardware_concurrency());
   const std::filesystem::path scenes = source_dir() / "scenes";

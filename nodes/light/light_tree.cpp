@@ -1,5 +1,7 @@
 #include "nodes/light/light_tree.h"
 
+#include "nodes/light/lightcut_bounds.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -161,6 +163,7 @@ void LightTree::derive_walk_layout() {
       record.cone_axis[axis][lane] = cone.axis[axis];
     }
     record.cone_cos_half_angle[lane] = node.cone_cos_half_angle;
+    record.cone_sin_half_angle[lane] = detail::sine_of(node.cone_cos_half_angle);
     record.node[lane] = index;
   };
   children_.assign(nodes_.empty() ? 0 : nodes_.size() - light_count_ + 1, NodeChildren{});

@@ -69,6 +69,7 @@ struct alignas(64) NodeChildren {
   float lower[3][2], upper[3][2], intensity[3][2];
   float cone_tangent[3][2], cone_bitangent[3][2], cone_axis[3][2];
   float cone_cos_half_angle[2];
+  float cone_sin_half_angle[2];  // sqrt(1 - cos²), which every bound of the cluster needs
   std::uint32_t node[2];
   EmitterGeometry second_emitter;
   glm::vec3 node_intensity{0.0f};

@@ -58,6 +58,10 @@ struct LightcutOptions {
   // The bounds assume full visibility and the most favourable angles, so a cut's actual error
   // is a fraction of them: the rule compares its bound-based figure with error_scale × ΔY.
   float error_scale = 1.0f;
+  // Where the bounds are looser than elsewhere (their sum over the cut at error_scale × ΔY
+  // against that cut's unshadowed estimate), the threshold grows by that ratio to this power
+  // (shade::TileLightcut; 0: not at all). The heap walks here do not apply it.
+  float looseness = 0.0f;
 };
 
 // Passing this (or any negative value) as the absolute threshold selects the relative rule:

@@ -72,6 +72,32 @@ inline Lanes absolute(Lanes x) {
 inline PixelLanes absolute(PixelLanes x) {
   return reinterpret_cast<PixelLanes>(reinterpret_cast<PixelLanesInt>(x) & 0x7fffffff);
 }
+// An estimate of 1/sqrt(x) (the machine's approximation instruction: the same table for every
+// lane width of one machine, so a lane gets the float path's bits).
+inline float reciprocal_square_root(float x) {
+#if defined(__AVX512F__)
+  return _mm_cvtss_f32(_mm_rsqrt14_ss(_mm_setzero_ps(), _mm_set_ss(x)));
+#else
+  return _mm_cvtss_f32(_mm_rsqrt_ss(_mm_set_ss(x)));
+#endif
+}
+inline Lanes reciprocal_square_root(Lanes x) {
+#if defined(__AVX512F__) && defined(__AVX512VL__)
+  return reinterpret_cast<Lanes>(_mm_rsqrt14_ps(reinterpret_cast<__m128>(x)));
+#else
+  return reinterpret_cast<Lanes>(_mm_rsqrt_ps(reinterpret_cast<__m128>(x)));
+#endif
+}
+inline PixelLanes reciprocal_square_root(PixelLanes x) {
+#if defined(__AVX512F__)
+  return reinterpret_cast<PixelLanes>(_mm512_rsqrt14_ps(reinterpret_cast<__m512>(x)));
+#elif defined(__AVX__)
+  return reinterpret_cast<PixelLanes>(_mm256_rsqrt_ps(reinterpret_cast<__m256>(x)));
+#else
+  for (int i = 0; i < kPixelLanes; ++i) x[i] = _mm_cvtss_f32(_mm_rsqrt_ss(_mm_set_ss(x[i])));
+  return x;
+#endif
+}
 // a·b + c
 inline float mul_add(float a, float b, float c) {
 #ifdef __FMA__
@@ -100,6 +126,8 @@ inline PixelLanes mul_add(PixelLanes a, PixelLanes b, PixelLanes c) {
   return a * b + c;
 #endif
 }
+// sqrt(1 - c²) as every bound forms it.
+inline float sine_of(float cosine) { return std::sqrt(std::max(0.0f, mul_add(-cosine, cosine, 1.0f))); }
 // The two children's values of a pair field, in lanes 0 and 1.
 inline Lanes pair(const float (&values)[2]) {
   return reinterpret_cast<Lanes>(_mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(values))));
@@ -144,29 +172,36 @@ template <class Real>
   const Real radial_above = mul_add(x, x, y * y);
   const Real radial_below = larger(x_low * x_low, x_high * x_high) + larger(y_low * y_low, y_high * y_high);
   const Real radial_squared = z_max > zero ? radial_above : radial_below;
-  const Real length = square_root(mul_add(z_max, z_max, radial_squared));
-  const Real cosine = clamped(z_max / length, -one, one);
-  return length > zero ? cosine : one;
+  const Real length_squared = mul_add(z_max, z_max, radial_squared);
+  // z / length from an estimated reciprocal square root refined by one Newton step (about
+  // 1e-7 off, where a square root and a division would cost several times as long), raised by
+  // 2^-20 so that it stays an upper bound.
+  const Real estimate = reciprocal_square_root(length_squared);
+  const Real half_length_squared = splat(0.5f, Real{}) * length_squared;
+  const Real refined = estimate * mul_add(-half_length_squared * estimate, estimate, splat(1.5f, Real{}));
+  const Real cosine = clamped(mul_add(z_max * refined, splat(0x1.0p-20f, Real{}), z_max * refined), -one, one);
+  return length_squared > zero ? cosine : one;
 }
 
 // The bound data of a cluster: one node, or both children of a record.
 template <class Real>
 struct ClusterBounds {
   Vec3Of<Real> lower, upper, intensity, cone_tangent, cone_bitangent, cone_axis;
-  Real cone_cos_half_angle;
+  Real cone_cos_half_angle, cone_sin_half_angle;
 };
 
 inline ClusterBounds<Lanes> children_bounds(const NodeChildren& record) {
   const auto vec = [](const float (&v)[3][2]) { return Vec3Of<Lanes>{pair(v[0]), pair(v[1]), pair(v[2])}; };
   return {vec(record.lower),     vec(record.upper),          vec(record.intensity), vec(record.cone_tangent),
-          vec(record.cone_bitangent), vec(record.cone_axis), pair(record.cone_cos_half_angle)};
+          vec(record.cone_bitangent), vec(record.cone_axis), pair(record.cone_cos_half_angle),
+          pair(record.cone_sin_half_angle)};
 }
 
 inline ClusterBounds<float> node_bounds(const LightTreeNode& node) {
   const auto vec = [](const glm::vec3& v) { return Vec3Of<float>{v.x, v.y, v.z}; };
   const Frame cone(node.cone_axis);
   return {vec(node.lower), vec(node.upper),     vec(node.intensity), vec(cone.tangent),
-          vec(cone.bitangent), vec(cone.axis), node.cone_cos_half_angle};
+          vec(cone.bitangent), vec(cone.axis), node.cone_cos_half_angle, sine_of(node.cone_cos_half_angle)};
 }
 
 // Upper bound of max(0, cos θ_light) over every emitter of the cluster toward `position`:
@@ -183,7 +218,7 @@ template <class Real>
   const Real cos_min_angle =
       max_cos_over_box(cluster.cone_tangent, cluster.cone_bitangent, cluster.cone_axis, from_upper, from_lower);
   const Real sin_min_angle = square_root(larger(zero, mul_add(-cos_min_angle, cos_min_angle, one)));
-  const Real sin_half_angle = square_root(larger(zero, mul_add(-cos_half_angle, cos_half_angle, one)));
+  const Real sin_half_angle = cluster.cone_sin_half_angle;
   const Real cosine = clamped(mul_add(cos_min_angle, cos_half_angle, sin_min_angle * sin_half_angle), zero, one);
   // Omni lights inside (cos_half_angle -1), or a direction inside the cone: no bound below 1.
   return cos_half_angle <= -one ? one : (cos_min_angle >= cos_half_angle ? one : cosine);

@@ -3,12 +3,13 @@ add_library(r2m_shade STATIC
   direct_light.cpp
   indirect_lighting.cpp
   tile_lightcut.cpp
+  frontier_memory.cpp
   irradiance_cache.cpp
   shading_outputs.cpp
   cached_indirect.cpp
   lightcut_constant.cpp
   brute_force.cpp)
-target_link_libraries(r2m_shade PUBLIC r2m_graph r2m_accel r2m_camera r2m_light r2m_image r2m_perceptual)
+target_link_libraries(r2m_shade PUBLIC r2m_graph r2m_accel r2m_camera r2m_light r2m_image r2m_perceptual r2m_reproject)
 
 r2m_test(shade_direct_light_test SOURCES direct_light_test.cpp LIBS r2m_shade)
 

@@ -8,12 +8,17 @@
 // footprint (converted to irradiance by π/albedo). Records are kept across frames while the
 // light tree's content version and the accel's geometry version stay the same (a static
 // scene, whatever the camera does); otherwise the cache is rebuilt.
-// strategy per_pixel: one lightcut per pixel, stopping at that pixel's ΔY.
+// strategy per_pixel: one lightcut per pixel, stopping at that pixel's ΔY; the pixels of each
+// 4x4 tile are cut together (shade::TileLightcut), starting from where the previous frame's
+// cuts ended along the motion.
 // Where the threshold map does not hold, or the `threshold` input is unconnected or empty,
 // the relative rule applies: stop when the worst cluster bound is below relative_threshold ×
 // the running estimate (the 2 % rule of the original lightcuts). "Below ΔY" means the cut's
-// error (root-sum-square of its bounds, `stopping: cut_error`) unless `stopping:
-// worst_cluster` asks for Walter's per-cluster rule (see lightcut.h). With `direct` connected, the
+// error (root-sum-square of its bounds, `stopping: cut_error`, against error_scale × ΔY, the
+// bounds being that much looser than the errors they bound, and more where they are looser
+// still: `looseness`) unless `stopping: worst_cluster` asks for Walter's per-cluster rule (see
+// lightcut.h and tile_lightcut.h). The defaults spend the budget: the pixels' p99 of actual
+// error / ΔY is 0.7 - 1.0 with at most 1 % over ΔY (bench/lightcut_budget_bench). With `direct` connected, the
 // per_pixel strategy takes that estimate over the whole pixel (direct light included, as the
 // map's own 2 % floor does); a cache record has no single pixel and keeps its own estimate.
 // A cut never exceeds max_cut.
@@ -31,6 +36,9 @@
 // | max_cut            | integer | 1000            | 1..1000000                | most clusters in one cut                           |
 // | relative_threshold | real    | 0.02            | 0..1                      | the relative rule where no threshold holds         |
 // | stopping           | choice  | cut_error       | cut_error, worst_cluster  | the cut's error below ΔY, or each cluster's        |
+// | error_scale        | real    | 1.3             | 0.1..100                  | how much looser than the error the bounds are      |
+// | looseness          | real    | 0.5             | 0..1                      | ΔY grows where the bounds are looser still         |
+// | tile               | choice  | 4x4             | 4x4, 8x2, 16x1, 1x1       | pixels cut together (speed only, same image)       |
 // | min_distance       | real    | 0.01            | 0..1                      | distance clamp, fraction of the scene diagonal     |
 // | shadow_bias        | real    | 1e-4            | 0..0.1                    | ray origin offset, fraction of the scene diagonal  |
 // | accuracy           | real    | 0.1             | 0.01..2                   | Ward's a: record validity (smaller: more records)  |
@@ -59,6 +67,7 @@
 #include "nodes/camera/eye_rays.h"
 #include "nodes/image/images.h"
 #include "nodes/light/light_payloads.h"
+#include "nodes/shade/frontier_memory.h"
 #include "nodes/shade/irradiance_cache.h"
 #include "nodes/shade/shading_outputs.h"
 
@@ -73,6 +82,7 @@ class CachedIndirect : public graph::Node {
         relative_threshold_(static_cast<float>(setup.parameters.real("relative_threshold"))),
         stopping_(stopping_rule_named(setup.parameters.string("stopping"))),
         error_scale_(static_cast<float>(setup.parameters.real("error_scale"))),
+        looseness_(static_cast<float>(setup.parameters.real("looseness"))),
         tile_(tile_named(setup.parameters.string("tile"))),
         min_distance_fraction_(static_cast<float>(setup.parameters.real("min_distance"))),
         bias_fraction_(static_cast<float>(setup.parameters.real("shadow_bias"))),
@@ -96,7 +106,8 @@ class CachedIndirect : public graph::Node {
                                     .relative_threshold = relative_threshold_,
                                     .max_cut = max_cut_,
                                     .stopping = stopping_,
-                                    .error_scale = error_scale_};
+                                    .error_scale = error_scale_,
+                                    .looseness = looseness_};
     const float offset = bias_fraction_ * diagonal;
     const std::vector<float> thresholds = pixel_thresholds_from(map.get(), *gbuffer);
 
@@ -110,10 +121,12 @@ class CachedIndirect : public graph::Node {
     ShadingStatistics published;
     if (tree && !tree->empty()) {
       if (per_pixel_) {
-        published = lightcut_pixels(
-            {accel.get(), gbuffer.get(), tree.get(), lightcut, offset, thresholds, direct_pixels, context.band(),
-             tile_},
-            radiance->pixels, cut_sizes);
+        const std::vector<float> guesses = frontiers_.guesses_for(*gbuffer);
+        std::vector<float> ratios(gbuffer->pixel_count(), 0.0f);
+        published = lightcut_pixels({accel.get(), gbuffer.get(), tree.get(), lightcut, offset, thresholds,
+                                     direct_pixels, context.band(), tile_, guesses, ratios},
+                                    radiance->pixels, cut_sizes);
+        frontiers_.remember(gbuffer, std::move(ratios));
       } else {
         published = shade_cached(context, *accel, *gbuffer, *tree, lightcut, offset, thresholds, radiance->pixels,
                                  cut_sizes);
@@ -172,11 +185,13 @@ class CachedIndirect : public graph::Node {
   float relative_threshold_;
   light::StoppingRule stopping_;
   float error_scale_;
+  float looseness_;
   PixelLightcutInputs::Tile tile_;
   float min_distance_fraction_;
   float bias_fraction_;
   bool reuse_;
   IrradianceCache cache_;
+  FrontierMemory frontiers_;  // where the per-pixel cuts ended, to start the next frame's there
   bool cache_valid_ = false;
   std::uint64_t tree_version_ = 0;
   std::uint64_t geometry_version_ = 0;
@@ -211,6 +226,7 @@ const graph::NodeDescriptor& cached_indirect_descriptor() {
             .doc = "the relative stopping rule where no threshold holds"},
            stopping_rule_parameter(),
            error_scale_parameter(),
+           looseness_parameter(),
            tile_parameter(),
            {.name = "min_distance", .kind = graph::ParamKind::real, .default_value = "0.01", .min = 0, .max = 1,
             .doc = "distance clamp as a fraction of the scene diagonal"},

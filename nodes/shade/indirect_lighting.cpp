@@ -175,10 +175,10 @@ ShadingStatistics lightcut_pixels(const PixelLightcutInputs& inputs, std::span<g
         const std::size_t pixel = pixel_of_lane[lane];
         radiance[pixel] += cuts.radiance[lane];
         cut_sizes[pixel] = static_cast<float>(cuts.cut_size[lane]);
-        if (!inputs.frontiers.empty()) inputs.frontiers[pixel] = cuts.frontier[lane];
+        if (!inputs.frontiers.empty()) inputs.frontiers[pixel] = cuts.frontier_ratio[lane];
         statistics.cut_size_sum += cuts.cut_size[lane];
         statistics.max_cut_size = std::max(statistics.max_cut_size, cuts.cut_size[lane]);
-        neighbour[lane] = cuts.frontier[lane];
+        neighbour[lane] = cuts.frontier_ratio[lane];
       }
       statistics.shading_points += static_cast<std::uint64_t>(count);
       statistics.shadow_rays += cuts.shadow_rays;

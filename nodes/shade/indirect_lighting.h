@@ -134,8 +134,9 @@ struct PixelLightcutInputs {
   struct Tile {
     int width = 4, height = 4;
   } tile;
-  // Per pixel, where its search may start (the previous frame's frontier carried along the
-  // motion; ≤ 0: none), and where each pixel's cut ended (empty: not kept).
+  // Per pixel, where its search may start (TilePoints::guess: the previous frame's frontier
+  // ratio carried along the motion; ≤ 0: none), and where each pixel's cut ended (the ratio;
+  // empty: not kept).
   std::span<const float> guesses;
   std::span<float> frontiers;
 };

@@ -409,7 +409,7 @@ TEST(TileLightcut, ImagesDoNotDependOnTheTileShapeOrTheThreads) {
     const auto [square, square_statistics] = render({4, 4}, {});
     EXPECT_GT(square_statistics.mean_cut_size(), 5.0) << name;
     std::vector<float> wrong_guesses(gbuffer.pixel_count());
-    for (std::size_t i = 0; i < wrong_guesses.size(); ++i) wrong_guesses[i] = static_cast<float>(level) * (i % 2 ? 1e-4f : 10.0f);
+    for (std::size_t i = 0; i < wrong_guesses.size(); ++i) wrong_guesses[i] = i % 2 ? 1e-4f : 10.0f;
     for (const auto& [shape, guesses] :
          {std::pair{PixelLightcutInputs::Tile{16, 1}, std::span<const float>{}},
           std::pair{PixelLightcutInputs::Tile{1, 1}, std::span<const float>{}},

@@ -5,10 +5,15 @@
 // no threshold map.
 //
 // Stopping (light::StoppingRule): by default the cut stops when the root-sum-square of its
-// clusters' bounds is below the 2 % (`cut_error`), which holds the pixel's error within 2 %
-// (measured against brute force: 100 % of Cornell-box pixels, 99.96 % of Sponza's, cuts about
-// 3x larger); `worst_cluster` is Walter et al.'s rule (each bound below the 2 %), under which
-// 9.5 % / 15 % of those pixels end beyond 2 %, because the clusters' errors add up.
+// clusters' bounds is below error_scale × the 2 % (`cut_error`; the bounds are that much looser
+// than the errors they bound, and `looseness` lets the threshold grow where they are looser
+// still): measured against brute force, the pixels' p99 of actual error / (2 % of Y) is
+// 0.71-0.83 with at most 0.2 % of pixels beyond 2 % on the Cornell box and Sponza (see
+// bench/lightcut_budget_bench). `worst_cluster` is Walter et al.'s rule (each bound below the
+// 2 %), under which a third of the pixels end beyond 2 %, because the clusters' errors add up.
+// The pixels of each 4x4 tile are cut together (shade::TileLightcut); the cut is chosen before
+// its rays are traced, from the luminance a coarse traced cut estimates, refined while the
+// chosen cut finds the pixel darker.
 //
 // "The pixel's estimate" is its whole luminance, as in Walter et al. (one tree over every
 // light) and in the paper's reference ("2 % of the pixel's luminance value"): connect the
@@ -24,6 +29,9 @@
 // |--------------------|---------|---------|------------|---------------------------------------------------|
 // | relative_threshold | real    | 0.02    | 0..1       | stop below this fraction of the running estimate  |
 // | stopping           | choice  | cut_error | cut_error, worst_cluster | the cut's error, or each cluster's (Walter) |
+// | error_scale        | real    | 1.3     | 0.1..100   | how much looser than the error the bounds are     |
+// | looseness          | real    | 0.5     | 0..1       | the threshold grows where bounds are looser still |
+// | tile               | choice  | 4x4     | 4x4, 8x2, 16x1, 1x1 | pixels cut together (speed only, same image) |
 // | max_cut            | integer | 1000    | 1..1000000 | most clusters in one cut                          |
 // | min_distance       | real    | 0.01    | 0..1       | distance clamp, fraction of the scene diagonal    |
 // | shadow_bias        | real    | 1e-4    | 0..0.1     | ray origin offset, fraction of the scene diagonal |
@@ -44,6 +52,7 @@
 #include "nodes/camera/eye_rays.h"
 #include "nodes/image/images.h"
 #include "nodes/light/light_payloads.h"
+#include "nodes/shade/frontier_memory.h"
 #include "nodes/shade/shading_outputs.h"
 
 namespace r2m::shade {
@@ -55,6 +64,7 @@ class LightcutConstant : public graph::Node {
       : relative_threshold_(static_cast<float>(setup.parameters.real("relative_threshold"))),
         stopping_(stopping_rule_named(setup.parameters.string("stopping"))),
         error_scale_(static_cast<float>(setup.parameters.real("error_scale"))),
+        looseness_(static_cast<float>(setup.parameters.real("looseness"))),
         tile_(tile_named(setup.parameters.string("tile"))),
         max_cut_(static_cast<std::uint32_t>(setup.parameters.integer("max_cut"))),
         min_distance_fraction_(static_cast<float>(setup.parameters.real("min_distance"))),
@@ -71,7 +81,8 @@ class LightcutConstant : public graph::Node {
                                          .relative_threshold = relative_threshold_,
                                          .max_cut = max_cut_,
                                          .stopping = stopping_,
-                                         .error_scale = error_scale_};
+                                         .error_scale = error_scale_,
+                                    .looseness = looseness_};
     const float offset = bias_fraction_ * diagonal;
     auto radiance = std::make_shared<image::RadianceImage>(gbuffer->width, gbuffer->height);
     std::vector<float> cut_sizes(gbuffer->pixel_count(), 0.0f);
@@ -81,10 +92,14 @@ class LightcutConstant : public graph::Node {
         add_dynamic_vpls(*accel, *gbuffer, dynamic.get(), options.min_distance, offset, radiance->pixels,
                          context.band());
     ShadingStatistics statistics;
-    if (tree && !tree->empty())
-      statistics = lightcut_pixels(
-          {accel.get(), gbuffer.get(), tree.get(), options, offset, {}, direct_pixels, context.band(), tile_},
-          radiance->pixels, cut_sizes);
+    if (tree && !tree->empty()) {
+      const std::vector<float> guesses = frontiers_.guesses_for(*gbuffer);
+      std::vector<float> ratios(gbuffer->pixel_count(), 0.0f);
+      statistics = lightcut_pixels({accel.get(), gbuffer.get(), tree.get(), options, offset, {}, direct_pixels,
+                                    context.band(), tile_, guesses, ratios},
+                                   radiance->pixels, cut_sizes);
+      frontiers_.remember(gbuffer, std::move(ratios));
+    }
     const graph::OutputFiles* files = context.files();
     const std::vector<float> steering =
         files && files->options().aux ? steering_thresholds({}, radiance->pixels, direct_pixels, relative_threshold_)
@@ -101,10 +116,12 @@ class LightcutConstant : public graph::Node {
   float relative_threshold_;
   light::StoppingRule stopping_;
   float error_scale_;
+  float looseness_;
   PixelLightcutInputs::Tile tile_;
   std::uint32_t max_cut_;
   float min_distance_fraction_;
   float bias_fraction_;
+  FrontierMemory frontiers_;  // where the cuts ended, to start the next frame's search there
 };
 
 }  // namespace
@@ -125,6 +142,7 @@ const graph::NodeDescriptor& lightcut_constant_descriptor() {
                       .min = 0, .max = 1, .doc = "stop below this fraction of the running estimate"},
                      stopping_rule_parameter(),
                      error_scale_parameter(),
+                     looseness_parameter(),
                      tile_parameter(),
            tile_parameter(),
                      {.name = "max_cut", .kind = graph::ParamKind::integer, .default_value = "1000", .min = 1,

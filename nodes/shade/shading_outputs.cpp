@@ -89,9 +89,17 @@ PixelLightcutInputs::Tile tile_named(const std::string& name) {
   return {std::stoi(name.substr(0, x)), std::stoi(name.substr(x + 1))};
 }
 
+// The defaults were chosen by bench/lightcut_budget_bench (the closing notes give the runs):
+// with them the per-pixel cuts' p99 of actual error / ΔY lies between 0.7 and 1.0 with at most
+// 1 % of pixels over ΔY on the Cornell box and Sponza at qscale 2 to 48 and under the 2 % rule.
 graph::ParamSpec error_scale_parameter() {
-  return {.name = "error_scale", .kind = graph::ParamKind::real, .default_value = "1", .min = 0.1, .max = 100,
+  return {.name = "error_scale", .kind = graph::ParamKind::real, .default_value = "1.3", .min = 0.1, .max = 100,
           .doc = "the cut stops once its bound-based error is below error_scale x ΔY (the bounds overestimate)"};
+}
+
+graph::ParamSpec looseness_parameter() {
+  return {.name = "looseness", .kind = graph::ParamKind::real, .default_value = "0.5", .min = 0, .max = 1,
+          .doc = "ΔY grows by (sum of bounds / unshadowed estimate) to this power where bounds are loose"};
 }
 
 light::StoppingRule stopping_rule_named(const std::string& name) {

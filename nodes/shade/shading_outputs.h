@@ -48,8 +48,9 @@ light::StoppingRule stopping_rule_named(const std::string& name);
 // The `tile` parameter: the pixels whose lightcuts are refined together (PixelLightcutInputs::Tile).
 graph::ParamSpec tile_parameter();
 PixelLightcutInputs::Tile tile_named(const std::string& name);
-// The `error_scale` parameter (light::LightcutOptions::error_scale), one spec for all.
+// The `error_scale` and `looseness` parameters (light::LightcutOptions), one spec each for all.
 graph::ParamSpec error_scale_parameter();
+graph::ParamSpec looseness_parameter();
 
 // The scene diagonal the distance clamp and ray offsets are fractions of.
 float scene_diagonal(const accel::AccelState& accel);

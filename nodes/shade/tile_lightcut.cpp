@@ -4,6 +4,7 @@
 #include <bit>
 #include <type_traits>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <numbers>
@@ -49,6 +50,7 @@ inline unsigned bits(Mask k) {
   return b;
 #endif
 }
+inline Mask leaf_mask(bool leaf) { return leaf ? ~Mask{} : Mask{}; }
 inline bool any(Mask k) { return bits(k) != 0; }
 inline bool holds(Mask k, int lane) { return k[lane] != 0; }
 inline Mask lane_mask(unsigned lanes_bits) {
@@ -60,7 +62,7 @@ inline Mask lane_mask(unsigned lanes_bits) {
 // The grid of frontier thresholds: a non-negative float's bits above the low 20 (exponent and
 // three mantissa bits), so that level L stands for the largest grid value at most x, eight
 // steps per octave, and comparing levels compares thresholds.
-constexpr int kGridShift = 20;
+constexpr int kGridShift = 21;
 constexpr int kTopLevel = (0x7f7fffff >> kGridShift);  // the largest level with a finite value
 int level_below(float x) {
   if (!(x > 0.0f)) return 0;
@@ -80,6 +82,9 @@ struct Walk {
   V tau[kLevels];
   Mask active{};
   Mask traced{};
+  bool track_worst = true;  // the frontiers' largest bound (Walter's rule needs it)
+  bool unshadowed = false;  // sum the frontier's unshadowed estimate and bounds (level 0)
+  V unshadowed_sum, bound_sum;
   V cap;
 
   V squares[kLevels], worst[kLevels], count[kLevels];
@@ -102,7 +107,8 @@ light::detail::ClusterBounds<V> child_bounds(const light::NodeChildren& record, 
                    broadcast_component(values, 2, child)};
   };
   return {vec(record.lower),          vec(record.upper),     vec(record.intensity), vec(record.cone_tangent),
-          vec(record.cone_bitangent), vec(record.cone_axis), splat(record.cone_cos_half_angle[child])};
+          vec(record.cone_bitangent), vec(record.cone_axis), splat(record.cone_cos_half_angle[child]),
+          splat(record.cone_sin_half_angle[child])};
 }
 
 // cos θ_x · G of one emitter at every lane's point, without visibility (0 behind either surface).
@@ -187,6 +193,7 @@ class Walker {
     const V zero = splat(0.0f);
     for (int j = 0; j < walk.levels; ++j) walk.squares[j] = walk.worst[j] = walk.count[j] = zero;
     walk.light = {zero, zero, zero};
+    walk.unshadowed_sum = walk.bound_sum = zero;
     walk.refinements = zero;
     walk.overflow = Mask{};
     stack_.clear();
@@ -197,13 +204,14 @@ class Walker {
     const light::LightTreeNode& root_node = tree_.node(root);
     const V root_geometry = any(walk.traced & walk.active)
                                 ? shadowed_geometry(tree_.emitter(root_node.representative), walk.traced & walk.active)
-                                : zero;
+                                : walk.unshadowed ? unshadowed_geometry(points_, tree_.emitter(root_node.representative)) : zero;
     const Mask refine_root = consider(walk, root_is_leaf, root_bound, splat(std::numeric_limits<float>::infinity()),
                                       root_geometry, walk.active, root_node.intensity);
     if (any(refine_root)) stack_.push_back({root_bound, root_geometry, refine_root, root});
-    while (!stack_.empty()) {
-      const TileLightcut::Entry entry = stack_.back();
-      stack_.pop_back();
+    // Breadth first: the clusters to refine queue up, so their records (scattered over the
+    // tree's memory) are fetched long before they are needed.
+    for (std::size_t next = 0; next < stack_.size(); ++next) {
+      const TileLightcut::Entry entry = stack_[next];
       const light::NodeChildren& record = tree_.children_of(entry.node);
       bool leaf[2];
       V bound[2];
@@ -216,12 +224,19 @@ class Walker {
       }
       const Mask traced = entry.lanes & walk.traced;
       // The first child stands for the parent's representative: its ray is the parent's.
-      const V geometry[2] = {entry.geometry, any(traced) ? shadowed_geometry(record.second_emitter, traced) : zero};
+      const V geometry[2] = {entry.geometry, any(traced)        ? shadowed_geometry(record.second_emitter, traced)
+                                             : walk.unshadowed ? unshadowed_geometry(points_, record.second_emitter)
+                                                               : zero};
       Mask refine[2];
       for (int c = 0; c < 2; ++c)
         refine[c] = consider(walk, leaf[c], bound[c], entry.bound, geometry[c], entry.lanes, record.child_intensity(c));
-      if (any(refine[1])) stack_.push_back({bound[1], geometry[1], refine[1], record.node[1]});
-      if (any(refine[0])) stack_.push_back({bound[0], geometry[0], refine[0], record.node[0]});
+      for (int c = 0; c < 2; ++c) {
+        if (!any(refine[c])) continue;
+        stack_.push_back({bound[c], geometry[c], refine[c], record.node[c]});
+        // Fetch what refining it reads while the walk goes on: its record is far in memory.
+        const char* next = reinterpret_cast<const char*>(&tree_.children_of(record.node[c]));
+        for (std::size_t line = 0; line < sizeof(light::NodeChildren); line += 64) __builtin_prefetch(next + line);
+      }
     }
   }
 
@@ -237,16 +252,24 @@ class Walker {
     walk.refinements = masked_add(walk.refinements, refined, one);
     for (int j = 0; j < walk.levels; ++j) {
       // In F(tau_j) when its parent is refined there (the parent's bound exceeds tau_j) and it
-      // is not (its own bound is at most tau_j, it is a leaf, or its lane met the cap).
+      // is not (its own bound is at most tau_j, it is a leaf, or its lane met the cap). No
+      // branches: which levels a cluster joins is as unpredictable as its bound.
       Mask in = lanes & less(walk.tau[j], parent_bound);
       if (!leaf) in &= less_equal(bound, walk.tau[j]) | capped;
-      if (!any(in)) continue;
       walk.count[j] = masked_add(walk.count[j], in, one);
       if (!leaf) {
         walk.squares[j] = masked_mul_add(bound, bound, walk.squares[j], in);
-        walk.worst[j] = masked_max(walk.worst[j], in, bound);
+        if (walk.track_worst) walk.worst[j] = masked_max(walk.worst[j], in, bound);
       }
-      if (j == 0) {
+      if (j == 0 && walk.unshadowed) {
+        const V energy = light::detail::dot(points_.at.weighted_albedo,
+                                            Vec3<V>{splat(intensity.x), splat(intensity.y), splat(intensity.z)});
+        walk.unshadowed_sum = masked_mul_add(energy, geometry, walk.unshadowed_sum, in);
+        walk.bound_sum = masked_add(walk.bound_sum, in & ~leaf_mask(leaf), bound);
+        // A leaf is exact: its bound is its unshadowed value.
+        walk.bound_sum = masked_mul_add(energy, geometry, walk.bound_sum, in & leaf_mask(leaf));
+      }
+      if (j == 0 && walk.levels == 1) {
         const Mask summed = in & walk.traced;
         if (any(summed)) {
           walk.light.x = masked_mul_add(splat(intensity.x), geometry, walk.light.x, summed);
@@ -357,6 +380,7 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
 
   // The frontier threshold of each lane's cut.
   std::array<float, kTileLanes> frontier{};
+  const bool walter = options.stopping == light::StoppingRule::worst_cluster;
   const auto search = [&](unsigned lanes_to_choose, const std::array<float, kTileLanes>& guess) {
     // The boundary on the grid between the levels the test fails and those it passes: pass[i]
     // is the coarsest level known to pass, fail[i] the finest known to fail (all above fail).
@@ -375,6 +399,7 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
     Walk search;
     search.levels = kLevels;
     search.traced = Mask{};
+    search.track_worst = walter;
     // A walk deeper than this has more than max_cut clusters at its finest threshold, which
     // passes: its coarser sums are incomplete and say nothing.
     search.cap = splat(4.0f * max_cut);
@@ -385,13 +410,19 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
         if (!(pending >> i & 1u)) continue;
         const int low = pass[i] + 1, high = fail[i] - 1;  // the unknown levels
         int chosen[kLevels];
-        const float g = guess[i];
+        const float g = guess[i] * threshold[i];
         if (first && g > 0.0f && std::isfinite(g)) {
-          const int start = std::min(high, std::max(low, level_below(g)) + 3);
+          // Cuts end a little coarser than their neighbours' about as often as finer; the
+          // window reaches further up, where walking costs less.
+          const int start = std::min(high, std::max(low, level_below(g)) + 5);
           for (int j = 0; j < kLevels; ++j) chosen[j] = std::max(low, start - j);
         } else if (pass[i] < 0) {
           static constexpr int gallop[kLevels] = {0, 1, 3, 7, 11, 15, 23, 31};
           for (int j = 0; j < kLevels; ++j) chosen[j] = std::max(0, high - gallop[j]);
+        } else if (fail[i] > top[i]) {
+          // Everything tried passes: the boundary is above, between them and the threshold.
+          static constexpr int gallop[kLevels] = {31, 23, 15, 11, 7, 3, 1, 0};
+          for (int j = 0; j < kLevels; ++j) chosen[j] = std::min(high, low + gallop[j]);
         } else {
           const int span = high - low;
           for (int j = 0; j < kLevels; ++j)
@@ -448,7 +479,6 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
   };
   // Walter's rule needs no search, F(k·ΔY) being its cut, unless that holds more than max_cut
   // clusters (shade says where): then, as for cut_error, the largest frontier that does not.
-  const bool walter = options.stopping == light::StoppingRule::worst_cluster;
   const auto choose = [&](unsigned lanes_to_choose, const std::array<float, kTileLanes>& guess) {
     if (!walter) return search(lanes_to_choose, guess);
     for (int i = 0; i < count; ++i)
@@ -467,19 +497,47 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
                          glm::vec3(lane(walk.light.x, i), lane(walk.light.y, i), lane(walk.light.z, i));
       cuts.cut_size[i] = static_cast<std::uint32_t>(lane(walk.count[0], i));
       cuts.frontier[i] = frontier[i];
+      cuts.frontier_ratio[i] = threshold[i] > 0.0f ? frontier[i] / threshold[i] : 0.0f;
     }
   };
   const auto shade = [&](unsigned lanes_to_shade) {
     shade_walk(lanes_to_shade);
     const unsigned capped = bits(walk.overflow) & lanes_to_shade;
     if (walter && capped) {
-      search(capped, frontier);
+      std::array<float, kTileLanes> at_threshold;
+      at_threshold.fill(1.0f);
+      search(capped, at_threshold);
       shade_walk(capped);
     }
   };
 
+  // The bounds' looseness at each point: how far the bounds of its cut at k·ΔY exceed that cut's
+  // own unshadowed estimate. The actual error scales with what the lights give, not with the
+  // worst case, so loose bounds (large clusters seen at grazing angles, far lights) let the
+  // threshold grow, by (bounds / estimate)^looseness, at most 4-fold.
+  std::array<float, kTileLanes> looseness_factor;
+  looseness_factor.fill(1.0f);
+  if (options.looseness > 0.0f && !walter) {
+    Walk probe;
+    probe.levels = 1;
+    probe.tau[0] = load(threshold.data());
+    probe.active = lane_mask(used);
+    probe.traced = Mask{};
+    probe.track_worst = false;
+    probe.unshadowed = true;
+    probe.cap = splat(max_cut - 1.0f);
+    walker.run(probe);
+    ++cuts.walks;
+    for (int i = 0; i < count; ++i) {
+      const float estimate = lane(probe.unshadowed_sum, i), bounds = lane(probe.bound_sum, i);
+      if (estimate > 0.0f && bounds > estimate)
+        looseness_factor[i] = std::min(4.0f, std::pow(bounds / estimate, options.looseness));
+      threshold[i] *= looseness_factor[i];
+    }
+  }
   choose(used, input.guess);
   shade(used);
+  std::array<float, kTileLanes> ratio_guess{};
   // The relative rule's luminance came first from a coarse cut, which may have seen light that
   // finer clusters find shadowed: where the chosen cut finds the pixel darker than the
   // threshold assumed, the threshold was too lax, so choose again from the new estimate, until
@@ -491,12 +549,14 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
       const float estimate = std::max(0.0f, light::luminance(cuts.radiance[i]));
       if (estimate < 0.95f * relative_luminance[i]) {
         relative_luminance[i] = estimate;
-        threshold[i] = scale * options.relative_threshold * (estimate + std::max(input.outside[i], 0.0f));
+        threshold[i] =
+            scale * options.relative_threshold * (estimate + std::max(input.outside[i], 0.0f)) * looseness_factor[i];
         again |= 1u << i;
       }
     }
     if (!again) break;
-    choose(again, frontier);
+    for (int i = 0; i < count; ++i) ratio_guess[i] = cuts.frontier_ratio[i];
+    choose(again, ratio_guess);
     shade(again);
   }
 }

@@ -21,7 +21,11 @@
 // bit for bit the same in any tile shape, tile order or thread count. A walk tests eight grid
 // steps at once; the search starts where a guess says (the previous frame's cut carried along
 // the motion, or the neighbouring tile's), and where the guess is good one walk finds the
-// boundary. k is LightcutOptions::error_scale; ΔY is the point's absolute threshold.
+// boundary. k is LightcutOptions::error_scale; ΔY is the point's absolute threshold, raised
+// where the bounds are looser than usual: by (Σ b / Σ unshadowed estimate)^looseness over
+// F(k·ΔY), at most 4-fold (one cheap walk, no rays). The actual error follows what the lights
+// give rather than the worst case the bounds assume; with this the same k spends about the
+// same share of ΔY on the Cornell box and on Sponza, at every qscale (lightcut_budget_bench).
 //
 // The relative rule (ΔY = relative_threshold × the pixel's luminance, which the cut itself
 // estimates) becomes an absolute one: a coarse traced cut, F(max(b_root/16, k·rel·outside)),
@@ -57,15 +61,17 @@ struct TilePoints {
   // Luminance the point receives besides this tree (direct light, dynamic VPLs): the relative
   // rule takes its fraction of the whole pixel.
   std::array<float, kTileLanes> outside{};
-  // A frontier threshold τ where the search should start (a neighbour's or the previous
-  // frame's result); ≤ 0 or NaN: none. It changes how much walking the search does, never its result.
+  // Where the search should start: the ratio τ / (k·ΔY) a neighbour's or the previous frame's
+  // cut ended at (TileCuts::frontier_ratio; the ratio varies much more smoothly over an image
+  // than ΔY does); ≤ 0 or NaN: none. It changes how much walking the search does, never its result.
   std::array<float, kTileLanes> guess{};
 };
 
 struct TileCuts {
   std::array<glm::vec3, kTileLanes> radiance{};  // ρ/π · Σ I·cos θ·G·V over the cut
   std::array<std::uint32_t, kTileLanes> cut_size{};
-  std::array<float, kTileLanes> frontier{};  // the τ of each point's cut: a guess for its neighbours
+  std::array<float, kTileLanes> frontier{};        // the τ of each point's cut
+  std::array<float, kTileLanes> frontier_ratio{};  // τ / (k·ΔY): a guess for its neighbours
   std::uint64_t shadow_rays = 0;
   std::uint32_t walks = 0;  // depth-first walks over the tree (search and shading)
 };

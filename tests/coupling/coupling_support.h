@@ -1,12 +1,16 @@
 #pragma once
 // Runs of the coupled pipelines through the built r2m at test size, and what the coupling
 // tests read back from them: stats.json per frame, aux PFMs, the decoded video.
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include <yaml-cpp/yaml.h>
 
 #include "nodes/sink/video_decoder.h"
 #include "tests/test_support.h"
@@ -90,6 +94,59 @@ inline double mean_statistic(const Run& run, const std::string& name, int first 
     ++count;
   }
   return count > 0 ? sum / count : 0.0;
+}
+
+// <scene>.yaml with one lightcut per pixel and the direct light counted in its 2 % fallback
+// (frame 0, pixels without a carried threshold) as the reference counts it, written into
+// `folder`: frame 0 then renders exactly as the 2 % reference's.
+inline std::filesystem::path per_pixel_pipeline(const std::string& scene, const std::filesystem::path& folder) {
+  const std::filesystem::path path = folder / (scene + "-per-pixel.yaml");
+  if (std::filesystem::exists(path)) return path;
+  const std::filesystem::path original = testing::source_dir() / "pipelines" / (scene + ".yaml");
+  YAML::Node pipeline = YAML::LoadFile(original.string());
+  pipeline["scene"] = (original.parent_path() / pipeline["scene"].as<std::string>()).lexically_normal().string();
+  pipeline["nodes"]["indirect"]["strategy"] = "per_pixel";
+  pipeline["edges"].push_back("direct -> indirect.direct");
+  std::ofstream(path) << pipeline;
+  return path;
+}
+
+// How much of its budget a run spent: over the lit pixels of frames 1.. (frame 0 has no map),
+// the actual error |Y - Y_truth| of the total luminance against the ΔY that steered the pixel
+// (the shading node's aux `threshold`, the 2 % fallback applied).
+struct BudgetSpent {
+  std::size_t pixels = 0;
+  double over = 0;  // share of pixels with error > ΔY
+  double p50 = 0, p99 = 0;
+  double mean_relative_error = 0;  // |Y - Y_truth| / Y_truth
+};
+
+inline BudgetSpent budget_spent(const Run& run, const Run& truth_run) {
+  std::vector<double> ratios;
+  std::size_t over = 0;
+  double relative_error_sum = 0;
+  for (int frame = 1; frame < run.frame_count(); ++frame) {
+    const std::vector<float> y = read_pfm(aux(run, frame, "luminance"));
+    const std::vector<float> truth = read_pfm(aux(truth_run, frame, "luminance"));
+    const std::vector<float> threshold = read_pfm(aux(run, frame, "threshold"));
+    if (y.size() != truth.size() || y.size() != threshold.size()) throw std::runtime_error("aux sizes differ");
+    for (std::size_t i = 0; i < y.size(); ++i) {
+      if (!(truth[i] > 0.0f) || !(threshold[i] > 0.0f)) continue;  // background
+      const double error = std::abs(static_cast<double>(y[i]) - truth[i]);
+      ratios.push_back(error / threshold[i]);
+      relative_error_sum += error / truth[i];
+      if (error > threshold[i]) ++over;
+    }
+  }
+  if (ratios.empty()) throw std::runtime_error("no lit pixel");
+  BudgetSpent spent;
+  spent.pixels = ratios.size();
+  spent.over = static_cast<double>(over) / static_cast<double>(ratios.size());
+  spent.mean_relative_error = relative_error_sum / static_cast<double>(ratios.size());
+  std::sort(ratios.begin(), ratios.end());
+  spent.p50 = ratios[ratios.size() / 2];
+  spent.p99 = ratios[std::min(ratios.size() - 1, ratios.size() * 99 / 100)];
+  return spent;
 }
 
 }  // namespace r2m::coupling
