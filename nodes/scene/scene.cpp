@@ -63,16 +63,56 @@ double keys_last(const std::vector<Key>& keys, double current) {
   return keys.empty() ? current : std::max(current, keys.back().time);
 }
 
-glm::vec3 interpolate_vec3(const std::vector<TransformTrack::Key<glm::vec3>>& keys, double time) {
-  if (keys.size() == 1) return keys[0].value;
-  auto [index, fraction] = find_segment(keys, time);
-  return glm::mix(keys[index].value, keys[index + 1].value, fraction);
+// glTF's cubic Hermite spline on one segment: values v0, v1, out-tangent of the first key b0,
+// in-tangent of the second a1, segment length `span` seconds, fraction s.
+template <class Value>
+Value hermite(const Value& v0, const Value& b0, const Value& v1, const Value& a1, float span, float s) {
+  const float s2 = s * s, s3 = s2 * s;
+  return (2.0f * s3 - 3.0f * s2 + 1.0f) * v0 + span * (s3 - 2.0f * s2 + s) * b0 + (-2.0f * s3 + 3.0f * s2) * v1 +
+         span * (s3 - s2) * a1;
 }
 
-glm::quat interpolate_quat(const std::vector<TransformTrack::Key<glm::quat>>& keys, double time) {
+glm::vec3 interpolate_vec3(const std::vector<TransformTrack::Key<glm::vec3>>& keys, KeyInterpolation mode,
+                           double time) {
   if (keys.size() == 1) return keys[0].value;
   auto [index, fraction] = find_segment(keys, time);
-  return glm::normalize(glm::slerp(keys[index].value, keys[index + 1].value, fraction));
+  const auto& k0 = keys[index];
+  const auto& k1 = keys[index + 1];
+  switch (mode) {
+    case KeyInterpolation::step:
+      return fraction >= 1.0f ? k1.value : k0.value;
+    case KeyInterpolation::cubic_spline:
+      return hermite(k0.value, k0.out_tangent, k1.value, k1.in_tangent, static_cast<float>(k1.time - k0.time),
+                     fraction);
+    case KeyInterpolation::linear:
+      break;
+  }
+  return glm::mix(k0.value, k1.value, fraction);
+}
+
+glm::quat interpolate_quat(const std::vector<TransformTrack::Key<glm::quat>>& keys, KeyInterpolation mode,
+                           double time) {
+  if (keys.size() == 1) return keys[0].value;
+  auto [index, fraction] = find_segment(keys, time);
+  const auto& k0 = keys[index];
+  const auto& k1 = keys[index + 1];
+  switch (mode) {
+    case KeyInterpolation::step:
+      return fraction >= 1.0f ? k1.value : k0.value;
+    case KeyInterpolation::cubic_spline: {
+      // The spline runs on the four components; glTF then normalises the result.
+      const glm::vec4 v = hermite(glm::vec4(k0.value.x, k0.value.y, k0.value.z, k0.value.w),
+                                  glm::vec4(k0.out_tangent.x, k0.out_tangent.y, k0.out_tangent.z, k0.out_tangent.w),
+                                  glm::vec4(k1.value.x, k1.value.y, k1.value.z, k1.value.w),
+                                  glm::vec4(k1.in_tangent.x, k1.in_tangent.y, k1.in_tangent.z, k1.in_tangent.w),
+                                  static_cast<float>(k1.time - k0.time), fraction);
+      const float length = glm::length(v);
+      return length > 0.0f ? glm::quat(v.w / length, v.x / length, v.y / length, v.z / length) : k0.value;
+    }
+    case KeyInterpolation::linear:
+      break;
+  }
+  return glm::normalize(glm::slerp(k0.value, k1.value, fraction));
 }
 
 // 64-bit FNV-1a over raw bytes: the versions only need equal content -> equal hash, and
@@ -269,6 +309,7 @@ glm::vec3 Material::albedo_at(glm::vec2 uv, float footprint, const std::vector<T
 // Geometry
 
 Bounds TriangleMesh::bounds() const {
+  if (pose_bounds) return *pose_bounds;
   Bounds b;
   for (const auto& p : positions) b.extend(p);
   return b;
@@ -310,10 +351,12 @@ double TransformTrack::last_key_time() const {
 }
 
 glm::mat4 TransformTrack::at(double time) const {
-  const double local = wrap_time(time, first_key_time(), last_key_time(), wrap);
-  const glm::vec3 t = translation_keys.empty() ? translation : interpolate_vec3(translation_keys, local);
-  const glm::quat r = rotation_keys.empty() ? rotation : interpolate_quat(rotation_keys, local);
-  const glm::vec3 s = scale_keys.empty() ? scale : interpolate_vec3(scale_keys, local);
+  const double local = range ? wrap_time(time, range->first, range->last, wrap)
+                             : wrap_time(time, first_key_time(), last_key_time(), wrap);
+  const glm::vec3 t =
+      translation_keys.empty() ? translation : interpolate_vec3(translation_keys, translation_interpolation, local);
+  const glm::quat r = rotation_keys.empty() ? rotation : interpolate_quat(rotation_keys, rotation_interpolation, local);
+  const glm::vec3 s = scale_keys.empty() ? scale : interpolate_vec3(scale_keys, scale_interpolation, local);
   return glm::translate(glm::mat4(1.0f), t) * glm::mat4_cast(r) * glm::scale(glm::mat4(1.0f), s);
 }
 
@@ -325,6 +368,126 @@ glm::mat4 Motion::at(double time) const {
   glm::mat4 m(1.0f);
   for (const auto& track : tracks) m = m * track.at(time);
   return m;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Deformation
+
+bool WeightTrack::animated() const {
+  const std::size_t per_key = interpolation == KeyInterpolation::cubic_spline ? 3 * count : count;
+  const std::size_t value_offset = interpolation == KeyInterpolation::cubic_spline ? count : 0;
+  for (std::size_t k = 1; k < times.size(); ++k)
+    for (std::size_t i = 0; i < count; ++i)
+      if (values[k * per_key + value_offset + i] != values[value_offset + i]) return true;
+  return false;
+}
+
+void WeightTrack::at(double time, std::vector<float>& weights) const {
+  weights.assign(count, 0.0f);
+  if (times.empty() || count == 0) return;
+  const bool cubic = interpolation == KeyInterpolation::cubic_spline;
+  const std::size_t per_key = cubic ? 3 * count : count;
+  const std::size_t value_offset = cubic ? count : 0;
+  auto value = [&](std::size_t key, std::size_t i) { return values[key * per_key + value_offset + i]; };
+  if (times.size() == 1) {
+    for (std::size_t i = 0; i < count; ++i) weights[i] = value(0, i);
+    return;
+  }
+  const double local = range ? wrap_time(time, range->first, range->last, wrap)
+                             : wrap_time(time, times.front(), times.back(), wrap);
+  struct Time {
+    double time;
+  };
+  std::vector<Time> keys(times.size());
+  for (std::size_t k = 0; k < times.size(); ++k) keys[k].time = times[k];
+  auto [index, fraction] = find_segment(keys, local);
+  for (std::size_t i = 0; i < count; ++i) {
+    const float v0 = value(index, i), v1 = value(index + 1, i);
+    switch (interpolation) {
+      case KeyInterpolation::step:
+        weights[i] = fraction >= 1.0f ? v1 : v0;
+        break;
+      case KeyInterpolation::cubic_spline: {
+        const float b0 = values[index * per_key + 2 * count + i], a1 = values[(index + 1) * per_key + i];
+        weights[i] = hermite(v0, b0, v1, a1, static_cast<float>(times[index + 1] - times[index]), fraction);
+        break;
+      }
+      case KeyInterpolation::linear:
+        weights[i] = v0 + (v1 - v0) * fraction;
+        break;
+    }
+  }
+}
+
+bool Deformation::animated() const {
+  if (morph && morph->weights && morph->weights->animated()) return true;
+  if (skin)
+    for (const Motion& joint : skin->joints)
+      if (joint.animated()) return true;
+  return false;
+}
+
+std::uint64_t Deformation::evaluate(const TriangleMesh& rest, double time, DeformedVertices& pose) const {
+  ContentHash hash;
+  pose.positions = rest.positions;
+  pose.normals = rest.normals;
+  if (morph) {
+    std::vector<float> weights = morph->default_weights;
+    if (morph->weights) morph->weights->at(time, weights);
+    for (float w : weights) hash.add(w);
+    for (std::size_t target = 0; target < morph->position_deltas.size() && target < weights.size(); ++target) {
+      const float w = weights[target];
+      if (w == 0.0f) continue;
+      const auto& deltas = morph->position_deltas[target];
+      for (std::size_t v = 0; v < deltas.size() && v < pose.positions.size(); ++v) pose.positions[v] += w * deltas[v];
+      if (target < morph->normal_deltas.size()) {
+        const auto& normal_deltas = morph->normal_deltas[target];
+        for (std::size_t v = 0; v < normal_deltas.size() && v < pose.normals.size(); ++v)
+          pose.normals[v] += w * normal_deltas[v];
+      }
+    }
+  }
+  if (skin) {
+    std::vector<glm::mat4> joints(skin->joints.size());
+    for (std::size_t j = 0; j < joints.size(); ++j) {
+      joints[j] = skin->joints[j].at(time) * skin->inverse_bind[j];
+      hash.add(joints[j]);
+    }
+    for (std::size_t v = 0; v < pose.positions.size() && v < skin->vertex_joints.size(); ++v) {
+      const glm::uvec4 index = skin->vertex_joints[v];
+      const glm::vec4 weight = skin->vertex_weights[v];
+      glm::mat4 m(0.0f);
+      for (int k = 0; k < 4; ++k)
+        if (weight[k] != 0.0f) m += weight[k] * joints[index[k]];
+      pose.positions[v] = glm::vec3(m * glm::vec4(pose.positions[v], 1.0f));
+      // Normals take the cofactor matrix (the inverse transpose up to its determinant).
+      const glm::vec3 c0(m[0]), c1(m[1]), c2(m[2]);
+      const glm::mat3 cofactor(glm::cross(c1, c2), glm::cross(c2, c0), glm::cross(c0, c1));
+      pose.normals[v] = cofactor * pose.normals[v];
+    }
+  }
+  for (glm::vec3& n : pose.normals) {
+    const float length = glm::length(n);
+    n = length > 0.0f && std::isfinite(length) ? n / length : glm::vec3(0.0f, 1.0f, 0.0f);
+  }
+  return hash.value();
+}
+
+Bounds Deformation::pose_bounds(const TriangleMesh& rest, double first, double last) const {
+  Bounds bounds = rest.bounds();
+  // 240 poses per second: a limb swinging at a few radians per second moves a fraction of a
+  // percent of its length between two of them, which the padding below covers.
+  const double span = std::max(0.0, last - first);
+  const int samples = static_cast<int>(std::clamp(std::ceil(span * 240.0), 1.0, 4000.0));
+  DeformedVertices pose;
+  for (int i = 0; i <= samples; ++i) {
+    evaluate(rest, first + span * static_cast<double>(i) / samples, pose);
+    for (const glm::vec3& p : pose.positions) bounds.extend(p);
+  }
+  const glm::vec3 pad(0.02f * bounds.diagonal());
+  bounds.min -= pad;
+  bounds.max += pad;
+  return bounds;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -426,16 +589,19 @@ CameraState CameraPath::at(double time) const {
 // ---------------------------------------------------------------------------------------------
 // Scene
 
-bool Scene::geometry_changes_over_time() const {
-  return std::any_of(objects.begin(), objects.end(),
-                     [](const Object& object) { return object.dynamic && object.motion.animated(); });
+namespace {
+bool moves(const Object& object) {
+  return object.dynamic && (object.motion.animated() || (object.deformation && object.deformation->animated()));
 }
+}  // namespace
+
+bool Scene::geometry_changes_over_time() const { return std::any_of(objects.begin(), objects.end(), moves); }
 
 bool Scene::lights_change_over_time() const {
   const bool light_moves =
       std::any_of(lights.begin(), lights.end(), [](const Light& light) { return light.motion.animated(); });
   const bool emitter_moves = std::any_of(objects.begin(), objects.end(), [](const Object& object) {
-    return object.emissive && object.dynamic && object.motion.animated();
+    return object.emissive && moves(object);
   });
   return light_moves || emitter_moves;
 }
@@ -447,11 +613,20 @@ SceneState Scene::state_at(double time) const {
   state.time = time;
   state.object_transforms.reserve(objects.size());
   ContentHash geometry, light_hash, camera_hash;
-  for (const Object& object : objects) {
+  for (std::size_t o = 0; o < objects.size(); ++o) {
+    const Object& object = objects[o];
     const glm::mat4 transform = object.dynamic ? object.motion.at(time) : glm::mat4(1.0f);
     state.object_transforms.push_back(transform);
     geometry.add(transform);
     if (object.emissive) light_hash.add(transform);
+    if (object.deformation) {
+      if (state.deformed.empty()) state.deformed.resize(objects.size());
+      auto pose = std::make_shared<DeformedVertices>();
+      const std::uint64_t pose_hash = object.deformation->evaluate(object.mesh, time, *pose);
+      geometry.add(pose_hash);
+      if (object.emissive) light_hash.add(pose_hash);
+      state.deformed[o] = std::move(pose);
+    }
   }
   state.lights.reserve(lights.size());
   for (const Light& light : lights) {
@@ -490,9 +665,10 @@ EmitterTable Scene::emitters(const SceneState& state) const {
     if (object.dynamic) {
       const glm::mat4& m = state.object_transforms[emitter.object];
       const glm::uvec3 t = object.mesh.triangles[emitter.triangle];
-      const glm::vec3 p0(m * glm::vec4(object.mesh.positions[t.x], 1.0f));
-      const glm::vec3 p1(m * glm::vec4(object.mesh.positions[t.y], 1.0f));
-      const glm::vec3 p2(m * glm::vec4(object.mesh.positions[t.z], 1.0f));
+      const std::vector<glm::vec3>& positions = state.positions(object, emitter.object);
+      const glm::vec3 p0(m * glm::vec4(positions[t.x], 1.0f));
+      const glm::vec3 p1(m * glm::vec4(positions[t.y], 1.0f));
+      const glm::vec3 p2(m * glm::vec4(positions[t.z], 1.0f));
       emitter.area = 0.5f * glm::length(glm::cross(p1 - p0, p2 - p0));
     }
     const glm::vec3 power = glm::pi<float>() * emitter.radiance * emitter.area;
@@ -515,7 +691,11 @@ std::size_t Scene::triangle_count() const {
 Bounds Scene::bounds(const SceneState& state) const {
   Bounds b;
   for (std::size_t i = 0; i < objects.size(); ++i) {
-    const Bounds local = objects[i].mesh.bounds();
+    Bounds local;
+    if (const DeformedVertices* pose = state.pose(static_cast<std::uint32_t>(i)))
+      for (const glm::vec3& p : pose->positions) local.extend(p);
+    else
+      local = objects[i].mesh.bounds();
     b.extend(objects[i].dynamic ? local.transformed(state.object_transforms[i]) : local);
   }
   return b;

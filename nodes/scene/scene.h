@@ -9,6 +9,7 @@
 // - Right-handed world space, units as the model has them (the Cornell box uses metres).
 // - Emission is radiance of a Lambertian emitter (W / (sr m^2) per RGB channel); point and
 //   spot intensities are W / sr; directional irradiance is W / m^2 at normal incidence.
+//   Photometric inputs (glTF lights: candela, lux) are divided by 683 lm/W.
 // - UVs follow the OBJ convention: v grows upwards in the image (glTF UVs are flipped on load).
 // - Albedo textures are decoded from sRGB to linear RGB on load.
 // - Camera image plane: pixel (x, y) has its centre at (x + 0.5, y + 0.5), +x right, +y down;
@@ -126,15 +127,21 @@ struct Material {
 // Geometry
 
 // A triangle mesh with welded vertices: positions, shading normals and UVs are indexed by the
-// same vertex index. Objects are rigid, so meshes never change after loading.
+// same vertex index. A mesh never changes after loading; a deforming object's mesh is its rest
+// pose, and its pose at a time is in SceneState::deformed.
 struct TriangleMesh {
   std::vector<glm::vec3> positions;
   std::vector<glm::vec3> normals;  // unit shading normals, one per vertex
   std::vector<glm::vec2> uvs;      // one per vertex (zeros when the source has none)
+  std::vector<glm::vec3> colors;   // linear RGB per vertex multiplying the albedo; empty: white
   std::vector<glm::uvec3> triangles;
   std::vector<std::uint32_t> triangle_materials;  // index into Scene::materials, per triangle
+  // A deforming mesh's box around every pose it takes (in object space): what code that knows
+  // only the mesh and the object's transform (photon path reuse) must test against.
+  std::optional<Bounds> pose_bounds;
 
   std::size_t triangle_count() const { return triangles.size(); }
+  // The vertices' box, or pose_bounds where the mesh deforms.
   Bounds bounds() const;
   float triangle_area(std::size_t triangle) const;
   glm::vec3 geometric_normal(std::size_t triangle) const;  // unit, counter-clockwise winding
@@ -142,23 +149,39 @@ struct TriangleMesh {
 
 enum class Interpolation { linear, catmull_rom };
 enum class TimeWrap { clamp, loop, ping_pong };  // what happens outside the keyframe range
+// How a channel's keys are joined (glTF's sampler modes): linear (slerp for rotations), held
+// until the next key, or a cubic Hermite curve through the keys with their tangents.
+enum class KeyInterpolation { linear, step, cubic_spline };
 
-// One transform track: keyframed translation, rotation and scale, each linearly interpolated
-// (rotation by slerp); M(t) = T(t) * R(t) * S(t). A track without keys of a kind uses the
+// The time range a wrap mode clamps to or repeats. A glTF file's channels share one so that a
+// loop keeps them in step; without one a track wraps over its own keys.
+struct TimeRange {
+  double first = 0.0;
+  double last = 0.0;
+};
+
+// One transform track: keyframed translation, rotation and scale, interpolated per channel as
+// its KeyInterpolation says; M(t) = T(t) * R(t) * S(t). A track without keys of a kind uses the
 // constant (translation, rotation, scale) fields for it.
 struct TransformTrack {
   template <class Value>
   struct Key {
     double time = 0.0;
     Value value{};
+    Value in_tangent{};   // cubic_spline only: glTF's a_k and b_k, per second of the segment
+    Value out_tangent{};
   };
   std::vector<Key<glm::vec3>> translation_keys;
   std::vector<Key<glm::quat>> rotation_keys;
   std::vector<Key<glm::vec3>> scale_keys;
+  KeyInterpolation translation_interpolation = KeyInterpolation::linear;
+  KeyInterpolation rotation_interpolation = KeyInterpolation::linear;
+  KeyInterpolation scale_interpolation = KeyInterpolation::linear;
   glm::vec3 translation{0.0f};
   glm::quat rotation{1.0f, 0.0f, 0.0f, 0.0f};
   glm::vec3 scale{1.0f};
   TimeWrap wrap = TimeWrap::clamp;
+  std::optional<TimeRange> range;
 
   bool animated() const;
   glm::mat4 at(double time) const;
@@ -174,6 +197,53 @@ struct Motion {
   glm::mat4 at(double time) const;
 };
 
+// Keyed morph-target weights (a glTF "weights" channel): `count` weights per key.
+struct WeightTrack {
+  std::vector<double> times;
+  std::vector<float> values;  // times.size() * count; cubic_spline: (in-tangent, value, out-tangent) per key
+  std::size_t count = 0;
+  KeyInterpolation interpolation = KeyInterpolation::linear;
+  TimeWrap wrap = TimeWrap::clamp;
+  std::optional<TimeRange> range;
+  bool animated() const;
+  void at(double time, std::vector<float>& weights) const;
+};
+
+// Morph targets: per target, displacements of every vertex of the mesh, blended by weights.
+struct MorphTargets {
+  std::vector<std::vector<glm::vec3>> position_deltas;  // [target][vertex]
+  std::vector<std::vector<glm::vec3>> normal_deltas;    // [target][vertex], or empty per target
+  std::vector<float> default_weights;                   // one per target
+  std::optional<WeightTrack> weights;                   // animated weights; else the defaults
+};
+
+// Linear-blend skinning: each vertex follows up to four joints, whose matrices are
+// joint_motion(t) * inverse_bind; the result is in the object's space.
+struct Skin {
+  std::vector<Motion> joints;                 // each joint's transform in the object's space
+  std::vector<glm::mat4> inverse_bind;        // per joint
+  std::vector<glm::uvec4> vertex_joints;      // per vertex, indices into joints
+  std::vector<glm::vec4> vertex_weights;      // per vertex, summing to 1
+};
+
+// A deforming object's vertices at one time, in the object's own space.
+struct DeformedVertices {
+  std::vector<glm::vec3> positions;
+  std::vector<glm::vec3> normals;  // unit
+};
+
+// How an object's mesh deforms over time: morph targets first, then the skin (glTF's order).
+struct Deformation {
+  std::optional<MorphTargets> morph;
+  std::optional<Skin> skin;
+  bool animated() const;
+  // The pose at `time`; returns a hash of what decided it (joint matrices and weights), so
+  // equal poses give equal geometry versions without hashing every vertex.
+  std::uint64_t evaluate(const TriangleMesh& rest, double time, DeformedVertices& pose) const;
+  // The box around the poses over [first, last], sampled densely and padded.
+  Bounds pose_bounds(const TriangleMesh& rest, double first, double last) const;
+};
+
 struct Object {
   std::string name;
   TriangleMesh mesh;
@@ -182,6 +252,9 @@ struct Object {
   bool dynamic = false;
   Motion motion;
   bool emissive = false;  // some triangle's material emits
+  // Set for meshes that deform (skins, animated morph targets); such objects are dynamic.
+  std::shared_ptr<const Deformation> deformation;
+  bool deforms() const { return deformation != nullptr; }
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -283,12 +356,27 @@ struct CameraPath {
 struct SceneState {
   double time = 0.0;
   std::vector<glm::mat4> object_transforms;  // per object (identity for static objects)
+  // Per object, the pose of a deforming one (null for rigid objects); empty when nothing deforms.
+  std::vector<std::shared_ptr<const DeformedVertices>> deformed;
   std::vector<LightState> lights;            // per Scene::lights entry
   CameraState camera;
-  std::uint64_t geometry_version = 0;  // transforms of dynamic objects
+  std::uint64_t geometry_version = 0;  // transforms of dynamic objects and the poses of deforming ones
   std::uint64_t lights_version = 0;    // point/spot/directional lights and emitter transforms
   std::uint64_t camera_version = 0;
   std::uint64_t version = 0;           // all of the above
+
+  const DeformedVertices* pose(std::uint32_t object) const {
+    return object < deformed.size() ? deformed[object].get() : nullptr;
+  }
+  // The object-space vertex positions of `object` at this state (its pose or its mesh's).
+  const std::vector<glm::vec3>& positions(const Object& object, std::uint32_t index) const {
+    const DeformedVertices* p = pose(index);
+    return p ? p->positions : object.mesh.positions;
+  }
+  const std::vector<glm::vec3>& normals(const Object& object, std::uint32_t index) const {
+    const DeformedVertices* p = pose(index);
+    return p ? p->normals : object.mesh.normals;
+  }
 };
 
 struct MeshFileStatistics {
@@ -321,7 +409,7 @@ class Scene {
   CameraPath camera;
   LoadStatistics statistics;
 
-  bool geometry_changes_over_time() const;  // some object is dynamic with an animated motion
+  bool geometry_changes_over_time() const;  // some object is dynamic with an animated motion or deforms
   bool lights_change_over_time() const;     // a light moves or an emissive object is dynamic
   bool camera_changes_over_time() const;
 
