@@ -1,6 +1,6 @@
 find_package(TinyGLTF REQUIRED)
 
-add_library(r2m_scene STATIC scene.cpp loader.cpp primitives.cpp scene_source.cpp camera_feed.cpp)
+add_library(r2m_scene STATIC scene.cpp loader.cpp gltf_loader.cpp primitives.cpp scene_source.cpp camera_feed.cpp)
 target_link_libraries(r2m_scene PUBLIC r2m_deps r2m_graph PRIVATE tinyobjloader::tinyobjloader TinyGLTF::TinyGLTF)
 # glm/gtx (quaternion helpers) is marked experimental; the scene model relies on it.
 target_compile_definitions(r2m_scene PUBLIC GLM_ENABLE_EXPERIMENTAL)

@@ -24,31 +24,32 @@
 #pragma GCC diagnostic ignored "-Wunused-function"
 #include <stb_image.h>
 #pragma GCC diagnostic pop
-#include <tiny_gltf.h>
 #include <tiny_obj_loader.h>
 #include <yaml-cpp/yaml.h>
 
-#include "nodes/scene/scene.h"
+#include "nodes/scene/loader_internal.h"
 #include "nodes/scene/primitives.h"
+#include "nodes/scene/scene.h"
 
 namespace r2m::scene {
 
 namespace fs = std::filesystem;
 
+namespace loading {
+
+void warn(Context& ctx, const std::string& message) {
+  spdlog::warn("{}", message);
+  ctx.scene->statistics.warnings.push_back(message);
+}
+
+}  // namespace loading
+
 namespace {
+
+using namespace loading;
 
 // ---------------------------------------------------------------------------------------------
 // YAML helpers: every error carries the mark of the offending node.
-
-struct Context {
-  fs::path file;
-  fs::path folder;
-  LoadOptions options;
-  std::vector<fs::path> search_path;
-  Scene* scene = nullptr;
-  std::map<std::string, std::uint32_t> material_by_name;
-  std::map<std::string, int> texture_by_path;
-};
 
 [[noreturn]] void fail_at(const Context& ctx, const YAML::Node& node, const std::string& message) {
   const YAML::Mark mark = node.Mark();
@@ -168,6 +169,10 @@ TransformTrack read_animation(const Context& ctx, const YAML::Node& node) {
   return track;
 }
 
+}  // namespace
+
+namespace loading {
+
 // ---------------------------------------------------------------------------------------------
 // Files
 
@@ -224,9 +229,7 @@ int load_texture(Context& ctx, const fs::path& folder, const std::string& name, 
         path ? fmt::format("cannot decode texture '{}' ({})", path->string(), stbi_failure_reason())
              : fmt::format("texture file '{}' not found (searched {})", name, search_description(ctx, folder));
     if (ctx.options.missing_textures == MissingTexturePolicy::error) throw SceneError(referrer, line, 0, reason);
-    const std::string warning = fmt::format("{}: {}; using a magenta stand-in", referrer, reason);
-    spdlog::warn("{}", warning);
-    scene.statistics.warnings.push_back(warning);
+    warn(ctx, fmt::format("{}: {}; using a magenta stand-in", referrer, reason));
     scene.textures.push_back(Texture::missing(name));
   } else {
     scene.textures.push_back(texture_from_bytes(key, width, height, channels, data));
@@ -253,6 +256,10 @@ std::uint32_t default_material(Context& ctx) {
   material.name = "default";
   return add_material(ctx, material);
 }
+
+}  // namespace loading
+
+namespace {
 
 std::uint32_t find_material(const Context& ctx, const YAML::Node& node) {
   const std::string name = read_string(ctx, node, "material");
@@ -410,27 +417,6 @@ ObjLines scan_obj(const fs::path& path) {
   }
   return lines;
 }
-
-struct MaterialRule {
-  std::uint32_t material = 0;
-  std::optional<Bounds> box;
-  std::optional<glm::vec3> normal;
-  float min_cos = 0.7f;
-  std::optional<std::string> group;
-  bool matches(const glm::vec3& centroid, const glm::vec3& normal_dir, const std::string& group_name) const {
-    if (box && (glm::any(glm::lessThan(centroid, box->min)) || glm::any(glm::greaterThan(centroid, box->max))))
-      return false;
-    if (normal && glm::dot(normal_dir, *normal) < min_cos) return false;
-    if (group && *group != group_name) return false;
-    return true;
-  }
-};
-
-struct MeshAssignment {
-  std::optional<std::uint32_t> all;                  // `material:` overrides every face
-  std::map<std::string, std::uint32_t> by_name;      // `materials:` file material -> scene material
-  std::vector<MaterialRule> rules;                   // `material_rules:` first match wins
-};
 
 // A welded vertex: position, texture coordinate and normal indices of an OBJ corner.
 struct WeldKey {
@@ -601,285 +587,6 @@ TriangleMesh load_obj(Context& ctx, const fs::path& path, const MeshAssignment& 
 }
 
 // ---------------------------------------------------------------------------------------------
-// glTF 2.0
-
-template <class T>
-T read_component(const unsigned char* p) {
-  T value;
-  std::memcpy(&value, p, sizeof(T));
-  return value;
-}
-
-// Reads accessor elements as floats (normalised integers are mapped to [0, 1] / [-1, 1]).
-std::vector<float> read_accessor(const tinygltf::Model& model, int accessor_index, int components,
-                                 const std::string& file) {
-  if (accessor_index < 0 || static_cast<std::size_t>(accessor_index) >= model.accessors.size())
-    throw SceneError(file, 0, 0, fmt::format("accessor {} out of range", accessor_index));
-  const tinygltf::Accessor& accessor = model.accessors[static_cast<std::size_t>(accessor_index)];
-  std::vector<float> values(accessor.count * static_cast<std::size_t>(components), 0.0f);
-  if (accessor.bufferView < 0) return values;  // all zeros per the spec (sparse not supported)
-  const tinygltf::BufferView& view = model.bufferViews[static_cast<std::size_t>(accessor.bufferView)];
-  const tinygltf::Buffer& buffer = model.buffers[static_cast<std::size_t>(view.buffer)];
-  const int component_size = tinygltf::GetComponentSizeInBytes(static_cast<std::uint32_t>(accessor.componentType));
-  const int stride = accessor.ByteStride(view);
-  if (component_size <= 0 || stride <= 0) throw SceneError(file, 0, 0, "unsupported accessor layout");
-  const std::size_t begin = view.byteOffset + accessor.byteOffset;
-  if (accessor.count > 0 &&
-      begin + (accessor.count - 1) * static_cast<std::size_t>(stride) + static_cast<std::size_t>(components * component_size) > buffer.data.size())
-    throw SceneError(file, 0, 0, fmt::format("accessor {} reads past the end of its buffer", accessor_index));
-  for (std::size_t i = 0; i < accessor.count; ++i) {
-    const unsigned char* element = buffer.data.data() + begin + i * static_cast<std::size_t>(stride);
-    for (int c = 0; c < components; ++c) {
-      const unsigned char* p = element + c * component_size;
-      float v = 0.0f;
-      switch (accessor.componentType) {
-        case TINYGLTF_COMPONENT_TYPE_FLOAT: v = read_component<float>(p); break;
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: v = read_component<std::uint8_t>(p) / (accessor.normalized ? 255.0f : 1.0f); break;
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: v = read_component<std::uint16_t>(p) / (accessor.normalized ? 65535.0f : 1.0f); break;
-        case TINYGLTF_COMPONENT_TYPE_BYTE: v = std::max(read_component<std::int8_t>(p) / (accessor.normalized ? 127.0f : 1.0f), -1.0f); break;
-        case TINYGLTF_COMPONENT_TYPE_SHORT: v = std::max(read_component<std::int16_t>(p) / (accessor.normalized ? 32767.0f : 1.0f), -1.0f); break;
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: v = static_cast<float>(read_component<std::uint32_t>(p)); break;
-        default: throw SceneError(file, 0, 0, "unsupported accessor component type");
-      }
-      values[i * static_cast<std::size_t>(components) + static_cast<std::size_t>(c)] = v;
-    }
-  }
-  return values;
-}
-
-std::vector<std::uint32_t> read_indices(const tinygltf::Model& model, int accessor_index, const std::string& file) {
-  const tinygltf::Accessor& accessor = model.accessors.at(static_cast<std::size_t>(accessor_index));
-  const tinygltf::BufferView& view = model.bufferViews.at(static_cast<std::size_t>(accessor.bufferView));
-  const tinygltf::Buffer& buffer = model.buffers.at(static_cast<std::size_t>(view.buffer));
-  const int size = tinygltf::GetComponentSizeInBytes(static_cast<std::uint32_t>(accessor.componentType));
-  const int stride = accessor.ByteStride(view);
-  const std::size_t begin = view.byteOffset + accessor.byteOffset;
-  if (accessor.count > 0 && begin + (accessor.count - 1) * static_cast<std::size_t>(stride) + static_cast<std::size_t>(size) > buffer.data.size())
-    throw SceneError(file, 0, 0, "index accessor reads past the end of its buffer");
-  std::vector<std::uint32_t> indices(accessor.count);
-  for (std::size_t i = 0; i < accessor.count; ++i) {
-    const unsigned char* p = buffer.data.data() + begin + i * static_cast<std::size_t>(stride);
-    switch (accessor.componentType) {
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: indices[i] = read_component<std::uint8_t>(p); break;
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: indices[i] = read_component<std::uint16_t>(p); break;
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: indices[i] = read_component<std::uint32_t>(p); break;
-      default: throw SceneError(file, 0, 0, "unsupported index component type");
-    }
-  }
-  return indices;
-}
-
-TransformTrack node_track(const tinygltf::Model& model, int node_index, const std::string& file) {
-  const tinygltf::Node& node = model.nodes[static_cast<std::size_t>(node_index)];
-  TransformTrack track;
-  if (node.matrix.size() == 16) {
-    glm::mat4 m;
-    for (int i = 0; i < 16; ++i) m[i / 4][i % 4] = static_cast<float>(node.matrix[static_cast<std::size_t>(i)]);
-    glm::vec3 skew;
-    glm::vec4 perspective;
-    glm::decompose(m, track.scale, track.rotation, track.translation, skew, perspective);
-  }
-  if (node.translation.size() == 3)
-    track.translation = glm::vec3(node.translation[0], node.translation[1], node.translation[2]);
-  if (node.rotation.size() == 4)  // glTF stores x, y, z, w
-    track.rotation = glm::quat(static_cast<float>(node.rotation[3]), static_cast<float>(node.rotation[0]),
-                               static_cast<float>(node.rotation[1]), static_cast<float>(node.rotation[2]));
-  if (node.scale.size() == 3) track.scale = glm::vec3(node.scale[0], node.scale[1], node.scale[2]);
-  // Node animations: every channel that targets this node becomes keys of its track.
-  for (const tinygltf::Animation& animation : model.animations) {
-    for (const tinygltf::AnimationChannel& channel : animation.channels) {
-      if (channel.target_node != node_index) continue;
-      const tinygltf::AnimationSampler& sampler = animation.samplers.at(static_cast<std::size_t>(channel.sampler));
-      const std::vector<float> times = read_accessor(model, sampler.input, 1, file);
-      const bool cubic = sampler.interpolation == "CUBICSPLINE";
-      // Cubic-spline samplers store (in-tangent, value, out-tangent): keep the values.
-      const std::size_t per_key = cubic ? 3 : 1;
-      if (channel.target_path == "translation" || channel.target_path == "scale") {
-        const std::vector<float> values = read_accessor(model, sampler.output, 3, file);
-        auto& keys = channel.target_path == "translation" ? track.translation_keys : track.scale_keys;
-        for (std::size_t k = 0; k < times.size() && (k * per_key + (cubic ? 1 : 0)) * 3 + 2 < values.size(); ++k) {
-          const std::size_t at = (k * per_key + (cubic ? 1 : 0)) * 3;
-          keys.push_back({times[k], glm::vec3(values[at], values[at + 1], values[at + 2])});
-        }
-      } else if (channel.target_path == "rotation") {
-        const std::vector<float> values = read_accessor(model, sampler.output, 4, file);
-        for (std::size_t k = 0; k < times.size() && (k * per_key + (cubic ? 1 : 0)) * 4 + 3 < values.size(); ++k) {
-          const std::size_t at = (k * per_key + (cubic ? 1 : 0)) * 4;
-          track.rotation_keys.push_back(
-              {times[k], glm::normalize(glm::quat(values[at + 3], values[at], values[at + 1], values[at + 2]))});
-        }
-      }
-    }
-  }
-  return track;
-}
-
-struct GltfResult {
-  std::vector<Object> objects;
-  std::optional<CameraPath> camera;
-};
-
-GltfResult load_gltf(Context& ctx, const fs::path& path, const MeshAssignment& assignment) {
-  const std::string file = path.string();
-  tinygltf::Model model;
-  tinygltf::TinyGLTF gltf;
-  std::string error, warning;
-  const bool binary = path.extension() == ".glb";
-  const bool ok = binary ? gltf.LoadBinaryFromFile(&model, &error, &warning, file)
-                         : gltf.LoadASCIIFromFile(&model, &error, &warning, file);
-  if (!warning.empty()) {
-    spdlog::warn("{}: {}", file, warning);
-    ctx.scene->statistics.warnings.push_back(file + ": " + warning);
-  }
-  if (!ok) throw SceneError(file, 0, 0, "cannot load glTF: " + error);
-
-  std::vector<int> texture_of_image(model.images.size(), -1);
-  auto texture_for = [&](int gltf_texture) -> int {
-    if (gltf_texture < 0 || static_cast<std::size_t>(gltf_texture) >= model.textures.size()) return -1;
-    const int source = model.textures[static_cast<std::size_t>(gltf_texture)].source;
-    if (source < 0 || static_cast<std::size_t>(source) >= model.images.size()) return -1;
-    int& cached = texture_of_image[static_cast<std::size_t>(source)];
-    if (cached >= 0) return cached;
-    const tinygltf::Image& image = model.images[static_cast<std::size_t>(source)];
-    if (image.image.empty() || image.bits != 8) {
-      const std::string reason = fmt::format("image {} ('{}') could not be decoded", source, image.uri);
-      if (ctx.options.missing_textures == MissingTexturePolicy::error) throw SceneError(file, 0, 0, reason);
-      spdlog::warn("{}: {}; using a magenta stand-in", file, reason);
-      ctx.scene->statistics.warnings.push_back(file + ": " + reason);
-      ctx.scene->textures.push_back(Texture::missing(image.uri));
-    } else {
-      ctx.scene->textures.push_back(
-          texture_from_bytes(file + "#" + std::to_string(source), image.width, image.height, image.component, image.image.data()));
-    }
-    cached = static_cast<int>(ctx.scene->textures.size()) - 1;
-    return cached;
-  };
-  std::vector<std::uint32_t> material_map(model.materials.size());
-  for (std::size_t m = 0; m < model.materials.size(); ++m) {
-    const tinygltf::Material& source = model.materials[m];
-    if (auto it = assignment.by_name.find(source.name); it != assignment.by_name.end()) {
-      material_map[m] = it->second;
-      continue;
-    }
-    Material material;
-    material.name = path.stem().string() + "/" + (source.name.empty() ? std::to_string(m) : source.name);
-    const auto& factor = source.pbrMetallicRoughness.baseColorFactor;
-    if (factor.size() >= 3) material.albedo = glm::vec3(factor[0], factor[1], factor[2]);
-    if (source.emissiveFactor.size() == 3)
-      material.emission = glm::vec3(source.emissiveFactor[0], source.emissiveFactor[1], source.emissiveFactor[2]);
-    const int texture = texture_for(source.pbrMetallicRoughness.baseColorTexture.index);
-    if (texture >= 0) {
-      material.pattern = AlbedoPattern::image;
-      material.texture = texture;
-    }
-    material_map[m] = add_material(ctx, material);
-  }
-
-  GltfResult result;
-  // Walk the default scene's node tree, carrying the chain of ancestor tracks.
-  std::vector<int> roots;
-  if (!model.scenes.empty()) {
-    const int scene_index = model.defaultScene >= 0 ? model.defaultScene : 0;
-    roots = model.scenes[static_cast<std::size_t>(scene_index)].nodes;
-  } else {
-    for (std::size_t n = 0; n < model.nodes.size(); ++n) roots.push_back(static_cast<int>(n));
-  }
-  struct Pending {
-    int node;
-    std::vector<TransformTrack> chain;
-  };
-  std::vector<Pending> stack;
-  for (auto it = roots.rbegin(); it != roots.rend(); ++it) stack.push_back({*it, {}});
-  std::set<int> visited;
-  while (!stack.empty()) {
-    Pending current = std::move(stack.back());
-    stack.pop_back();
-    if (current.node < 0 || static_cast<std::size_t>(current.node) >= model.nodes.size() || !visited.insert(current.node).second)
-      throw SceneError(file, 0, 0, fmt::format("node {} is out of range or part of a cycle", current.node));
-    const tinygltf::Node& node = model.nodes[static_cast<std::size_t>(current.node)];
-    current.chain.push_back(node_track(model, current.node, file));
-    if (node.mesh >= 0) {
-      if (static_cast<std::size_t>(node.mesh) >= model.meshes.size())
-        throw SceneError(file, 0, 0, fmt::format("node '{}' references mesh {} out of range", node.name, node.mesh));
-      Object object;
-      object.name = node.name.empty() ? fmt::format("{}#{}", path.stem().string(), current.node) : node.name;
-      for (const tinygltf::Primitive& primitive : model.meshes[static_cast<std::size_t>(node.mesh)].primitives) {
-        if (primitive.mode != TINYGLTF_MODE_TRIANGLES && primitive.mode != -1) continue;
-        auto position_it = primitive.attributes.find("POSITION");
-        if (position_it == primitive.attributes.end()) continue;
-        const std::vector<float> positions = read_accessor(model, position_it->second, 3, file);
-        const std::size_t count = positions.size() / 3;
-        std::vector<float> normals, uvs;
-        if (auto it = primitive.attributes.find("NORMAL"); it != primitive.attributes.end())
-          normals = read_accessor(model, it->second, 3, file);
-        if (auto it = primitive.attributes.find("TEXCOORD_0"); it != primitive.attributes.end())
-          uvs = read_accessor(model, it->second, 2, file);
-        std::vector<std::uint32_t> indices;
-        if (primitive.indices >= 0) {
-          indices = read_indices(model, primitive.indices, file);
-        } else {
-          indices.resize(count);
-          for (std::size_t i = 0; i < count; ++i) indices[i] = static_cast<std::uint32_t>(i);
-        }
-        const std::uint32_t base = static_cast<std::uint32_t>(object.mesh.positions.size());
-        for (std::size_t v = 0; v < count; ++v) {
-          const glm::vec3 p(positions[3 * v], positions[3 * v + 1], positions[3 * v + 2]);
-          if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
-            throw SceneError(file, 0, 0, fmt::format("mesh {} vertex {} has a non-finite coordinate", node.mesh, v));
-          object.mesh.positions.push_back(p);
-          object.mesh.normals.push_back(normals.size() == 3 * count
-                                            ? glm::vec3(normals[3 * v], normals[3 * v + 1], normals[3 * v + 2])
-                                            : glm::vec3(0.0f));
-          // glTF puts the UV origin at the top left; the model's convention is v up.
-          object.mesh.uvs.push_back(uvs.size() == 2 * count ? glm::vec2(uvs[2 * v], 1.0f - uvs[2 * v + 1]) : glm::vec2(0.0f));
-        }
-        std::uint32_t material = assignment.all ? *assignment.all : default_material(ctx);
-        if (!assignment.all && primitive.material >= 0 && static_cast<std::size_t>(primitive.material) < material_map.size())
-          material = material_map[static_cast<std::size_t>(primitive.material)];
-        for (std::size_t i = 0; i + 2 < indices.size(); i += 3) {
-          for (int k = 0; k < 3; ++k)
-            if (indices[i + static_cast<std::size_t>(k)] >= count)
-              throw SceneError(file, 0, 0, fmt::format("mesh {} index {} out of range ({} vertices)", node.mesh,
-                                                       indices[i + static_cast<std::size_t>(k)], count));
-          object.mesh.triangles.emplace_back(base + indices[i], base + indices[i + 1], base + indices[i + 2]);
-          object.mesh.triangle_materials.push_back(material);
-        }
-      }
-      object.motion.tracks = current.chain;
-      result.objects.push_back(std::move(object));
-    }
-    if (node.camera >= 0 && !result.camera && static_cast<std::size_t>(node.camera) < model.cameras.size() &&
-        model.cameras[static_cast<std::size_t>(node.camera)].type == "perspective") {
-      // The camera looks down its local -z with +y up; sample its motion at every key time.
-      Motion motion{current.chain};
-      std::set<double> times;
-      for (const TransformTrack& track : current.chain) {
-        for (const auto& k : track.translation_keys) times.insert(k.time);
-        for (const auto& k : track.rotation_keys) times.insert(k.time);
-        for (const auto& k : track.scale_keys) times.insert(k.time);
-      }
-      if (times.empty()) times.insert(0.0);
-      CameraPath camera;
-      camera.interpolation = Interpolation::linear;
-      const float fov = glm::degrees(static_cast<float>(model.cameras[static_cast<std::size_t>(node.camera)].perspective.yfov));
-      for (double t : times) {
-        const glm::mat4 m = motion.at(t);
-        CameraKey key;
-        key.time = t;
-        key.position = glm::vec3(m[3]);
-        key.target = key.position + glm::normalize(glm::vec3(m * glm::vec4(0.0f, 0.0f, -1.0f, 0.0f)));
-        key.up = glm::normalize(glm::vec3(m * glm::vec4(0.0f, 1.0f, 0.0f, 0.0f)));
-        key.fov_degrees = fov;
-        camera.keys.push_back(key);
-      }
-      result.camera = camera;
-    }
-    for (auto it = node.children.rbegin(); it != node.children.rend(); ++it) stack.push_back({*it, current.chain});
-  }
-  return result;
-}
-
-// ---------------------------------------------------------------------------------------------
 // Objects
 
 MeshAssignment read_assignment(const Context& ctx, const YAML::Node& node) {
@@ -920,7 +627,7 @@ MeshAssignment read_assignment(const Context& ctx, const YAML::Node& node) {
 void add_objects(Context& ctx, const YAML::Node& node) {
   check_keys(ctx, node,
              {"name", "mesh", "box", "quad", "sphere", "material", "materials", "material_rules", "transform",
-              "dynamic", "animation", "use_camera"},
+              "dynamic", "animation", "use_camera", "wrap"},
              "object");
   Scene& scene = *ctx.scene;
   const int shapes = (node["mesh"] ? 1 : 0) + (node["box"] ? 1 : 0) + (node["quad"] ? 1 : 0) + (node["sphere"] ? 1 : 0);
@@ -939,19 +646,24 @@ void add_objects(Context& ctx, const YAML::Node& node) {
     const YAML::Node mesh_node = node["mesh"];
     const std::string mesh_name = read_string(ctx, mesh_node, "mesh");
     const auto path = resolve(ctx, ctx.folder, mesh_name);
+    const std::string extension = path ? path->extension().string() : std::string();
+    if (node["wrap"] && path && extension != ".gltf" && extension != ".glb")
+      fail_at(ctx, node["wrap"], "wrap applies to a glTF file's own animations (an object's animation has its own wrap)");
     if (!path)
       fail_at(ctx, mesh_node,
               fmt::format("mesh file '{}' not found (searched {})", mesh_name, search_description(ctx, ctx.folder)));
     source = path->string();
-    const std::string extension = path->extension().string();
     if (extension == ".obj" || extension == ".OBJ") {
       Object object;
       object.name = name;
       object.mesh = load_obj(ctx, *path, assignment);
       created.push_back(std::move(object));
     } else if (extension == ".gltf" || extension == ".glb") {
-      GltfResult gltf = load_gltf(ctx, *path, assignment);
-      if (node["use_camera"] && read_bool(ctx, node["use_camera"], "use_camera")) {
+      GltfOptions gltf_options;
+      gltf_options.use_camera = node["use_camera"] && read_bool(ctx, node["use_camera"], "use_camera");
+      if (node["wrap"]) gltf_options.wrap = read_wrap(ctx, node["wrap"]);
+      GltfResult gltf = load_gltf(ctx, *path, assignment, gltf_options);
+      if (gltf_options.use_camera) {
         if (!gltf.camera) fail_at(ctx, node["use_camera"], fmt::format("'{}' has no perspective camera", mesh_name));
         scene.camera = *gltf.camera;
       }
@@ -959,10 +671,21 @@ void add_objects(Context& ctx, const YAML::Node& node) {
         object.name = name + "/" + object.name;
         created.push_back(std::move(object));
       }
+      // The file's lights sit in its node tree, so the object's placement and animation move
+      // them as they move its meshes.
+      for (Light& light : gltf.lights) {
+        light.name = name + "/" + light.name;
+        std::vector<TransformTrack> tracks = placement.tracks;
+        tracks.insert(tracks.end(), light.motion.tracks.begin(), light.motion.tracks.end());
+        if (animation) tracks.push_back(*animation);
+        light.motion.tracks = std::move(tracks);
+        scene.lights.push_back(std::move(light));
+      }
     } else {
       fail_at(ctx, mesh_node, fmt::format("unsupported mesh format '{}' (obj, gltf, glb)", extension));
     }
   } else {
+    if (node["wrap"]) fail_at(ctx, node["wrap"], "wrap applies to a glTF file's own animations (an object's animation has its own wrap)");
     Object object;
     object.name = name;
     if (!assignment.all) fail_at(ctx, node, "a primitive needs a 'material'");
@@ -1012,7 +735,7 @@ void add_objects(Context& ctx, const YAML::Node& node) {
     tracks.insert(tracks.end(), object.motion.tracks.begin(), object.motion.tracks.end());
     if (animation) tracks.push_back(*animation);
     object.motion.tracks = std::move(tracks);
-    object.dynamic = dynamic || object.motion.animated();
+    object.dynamic = dynamic || object.motion.animated() || object.deforms();
     if (!object.dynamic) {
       apply_transform(object.mesh, object.motion.at(0.0));
       object.motion.tracks.clear();
@@ -1124,6 +847,11 @@ std::shared_ptr<const Scene> load(const YAML::Node& root, Context& ctx) {
   if (root["camera"]) scene->camera = read_camera(ctx, root["camera"]);
   if (scene->camera.keys.empty()) fail_at(ctx, root, "camera path has no keyframes (add 'camera: {keys: [...]}')");
   scene->index_emitters();
+  for (const Object& object : scene->objects)
+    if (object.emissive && object.deforms())
+      warn(ctx, fmt::format("{}: object '{}' deforms and emits; its area light stays in its rest pose (the lights "
+                            "follow rigid transforms only)",
+                            ctx.file.string(), object.name));
   if (scene->triangle_count() == 0) fail_at(ctx, root, "the scene has no (non-degenerate) triangles");
   spdlog::info("{}: {} objects, {} triangles ({} read, {} degenerate dropped), {} materials, {} textures, {} emissive triangles",
                ctx.file.string(), scene->objects.size(), scene->triangle_count(), scene->statistics.triangles_read,
