@@ -21,13 +21,15 @@ void embree_error(void*, RTCError code, const char* message) {
 
 constexpr std::uint32_t kNoObject = std::numeric_limits<std::uint32_t>::max();
 
-RTCGeometry make_triangle_geometry(RTCDevice device, const scene::TriangleMesh& mesh, RTCBuildQuality quality) {
+RTCGeometry make_triangle_geometry(RTCDevice device, const scene::TriangleMesh& mesh, RTCBuildQuality quality,
+                                   const std::vector<glm::vec3>* positions = nullptr) {
+  if (!positions) positions = &mesh.positions;
   RTCGeometry geometry = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
   // Copied rather than shared: Embree reads vertices with 16-byte loads and wants padding
   // after the last one, which the scene's tightly packed arrays do not promise.
   auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                               3 * sizeof(float), mesh.positions.size()));
-  std::memcpy(vertices, mesh.positions.data(), mesh.positions.size() * sizeof(glm::vec3));
+                                                               3 * sizeof(float), positions->size()));
+  std::memcpy(vertices, positions->data(), positions->size() * sizeof(glm::vec3));
   auto* indices = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
                                                                  3 * sizeof(unsigned), mesh.triangles.size()));
   std::memcpy(indices, mesh.triangles.data(), mesh.triangles.size() * sizeof(glm::uvec3));
@@ -44,8 +46,11 @@ struct AccelState::Shared {
   RTCDevice device = nullptr;
   RTCScene static_scene = nullptr;                 // null when every object is dynamic
   std::vector<std::uint32_t> static_geometry_object;  // static scene geomID -> object
-  std::vector<std::uint32_t> dynamic_objects;      // objects with their own bottom-level scene
+  std::vector<std::uint32_t> dynamic_objects;      // rigid objects with their own bottom-level scene
   std::vector<RTCScene> dynamic_scenes;            // parallel to dynamic_objects
+  // Deforming objects: their bottom levels change every frame, so each top level owns its own
+  // (a frame in flight must not see another frame's pose).
+  std::vector<std::uint32_t> deforming_objects;
   std::vector<std::uint32_t> instance_object;      // top-level geomID -> object (kNoObject: static instance)
   int packet_width = 1;
 
@@ -59,10 +64,14 @@ struct AccelState::Shared {
 struct AccelState::TopLevel {
   RTCScene scene = nullptr;
   std::vector<RTCGeometry> instances;  // by top-level geomID
+  std::vector<RTCScene> deforming_scenes;        // parallel to Shared::deforming_objects
+  std::vector<RTCGeometry> deforming_geometries;  // their one triangle geometry each
   std::uint64_t geometry_version = 0;
   bool built = false;
   ~TopLevel() {
     for (RTCGeometry g : instances) rtcReleaseGeometry(g);
+    for (RTCGeometry g : deforming_geometries) rtcReleaseGeometry(g);
+    for (RTCScene s : deforming_scenes) rtcReleaseScene(s);
     if (scene) rtcReleaseScene(scene);
   }
 };
@@ -93,7 +102,9 @@ SurfaceHit AccelState::surface(std::uint32_t object_index, std::uint32_t triangl
   s.object = object_index;
   s.triangle = triangle;
   s.material = mesh.triangle_materials[triangle];
-  const glm::vec3 p0 = mesh.positions[corners.x], p1 = mesh.positions[corners.y], p2 = mesh.positions[corners.z];
+  const std::vector<glm::vec3>& positions = state_.positions(object, object_index);
+  const std::vector<glm::vec3>& normals = state_.normals(object, object_index);
+  const glm::vec3 p0 = positions[corners.x], p1 = positions[corners.y], p2 = positions[corners.z];
   s.object_position = w * p0 + u * p1 + v * p2;
   const glm::mat4& m = state_.object_transforms[object_index];
   const glm::mat3& normal_matrix = normal_matrices_[object_index];
@@ -104,7 +115,7 @@ SurfaceHit AccelState::surface(std::uint32_t object_index, std::uint32_t triangl
   const glm::vec3 world_cross = glm::cross(world_edge1, world_edge2);
   const float world_double_area = glm::length(world_cross);
   glm::vec3 geometric = world_double_area > 0.0f ? world_cross / world_double_area : glm::vec3(0.0f, 1.0f, 0.0f);
-  glm::vec3 shading = w * mesh.normals[corners.x] + u * mesh.normals[corners.y] + v * mesh.normals[corners.z];
+  glm::vec3 shading = w * normals[corners.x] + u * normals[corners.y] + v * normals[corners.z];
   if (object.dynamic) shading = normal_matrix * shading;
   const float shading_length = glm::length(shading);
   shading = shading_length > 0.0f ? shading / shading_length : geometric;
@@ -127,6 +138,8 @@ SurfaceHit AccelState::surface(std::uint32_t object_index, std::uint32_t triangl
       world_double_area > 0.0f ? width * std::sqrt(uv_double_area / world_double_area) / std::sqrt(cosine) : 0.0f;
   const scene::Material& material = scene_->materials[s.material];
   s.albedo = material.albedo_at(s.uv, footprint, scene_->textures);
+  if (!mesh.colors.empty())
+    s.albedo *= w * mesh.colors[corners.x] + u * mesh.colors[corners.y] + v * mesh.colors[corners.z];
   s.emission = s.front_face ? material.emission : glm::vec3(0.0f);
   return s;
 }
@@ -321,7 +334,9 @@ std::shared_ptr<AccelState::Shared> SceneAccel::build_bottom_levels(const scene:
   for (std::uint32_t o = 0; o < scene.objects.size(); ++o) {
     const scene::Object& object = scene.objects[o];
     if (object.mesh.triangles.empty()) continue;
-    if (object.dynamic) {
+    if (object.deforms()) {
+      shared.deforming_objects.push_back(o);
+    } else if (object.dynamic) {
       RTCScene blas = rtcNewScene(shared.device);
       rtcSetSceneBuildQuality(blas, RTC_BUILD_QUALITY_HIGH);
       RTCGeometry geometry = make_triangle_geometry(shared.device, object.mesh, RTC_BUILD_QUALITY_HIGH);
@@ -344,6 +359,7 @@ std::shared_ptr<AccelState::Shared> SceneAccel::build_bottom_levels(const scene:
   if (shared.static_scene) rtcCommitScene(shared.static_scene);
   if (shared.static_scene) shared.instance_object.push_back(kNoObject);
   for (std::uint32_t o : shared.dynamic_objects) shared.instance_object.push_back(o);
+  for (std::uint32_t o : shared.deforming_objects) shared.instance_object.push_back(o);
   return shared_pointer;
 }
 
@@ -376,9 +392,10 @@ SceneAccel::SceneAccel(std::shared_ptr<const scene::Scene> scene, AccelOptions o
   static_build_ms_ = built ? std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count()
                            : 0.0;
   if (built)
-    spdlog::info("accel: {} static objects in one BVH, {} dynamic instances, built in {:.1f} ms, native packets {}",
-                 shared.static_geometry_object.size(), shared.dynamic_objects.size(), static_build_ms_,
-                 shared.packet_width);
+    spdlog::info("accel: {} static objects in one BVH, {} dynamic instances, {} deforming, built in {:.1f} ms, "
+                 "native packets {}",
+                 shared.static_geometry_object.size(), shared.dynamic_objects.size(), shared.deforming_objects.size(),
+                 static_build_ms_, shared.packet_width);
 }
 
 bool SceneAccel::shares_bottom_levels_with(const SceneAccel& other) const { return shared_ == other.shared_; }
@@ -405,7 +422,7 @@ std::shared_ptr<const AccelState> SceneAccel::update(const scene::SceneState& st
   }
 
   AccelState::Shared& shared = *shared_;
-  if (shared.dynamic_objects.empty()) {
+  if (shared.dynamic_objects.empty() && shared.deforming_objects.empty()) {
     // Nothing moves: trace the static scene itself; committed once, never touched again.
     result->top_ = shared.static_scene;
     return result;
@@ -433,11 +450,28 @@ std::shared_ptr<const AccelState> SceneAccel::update(const scene::SceneState& st
     const bool refit = options_.update == UpdateMode::refit;
     rtcSetSceneFlags(top->scene, refit ? RTC_SCENE_FLAG_DYNAMIC : RTC_SCENE_FLAG_NONE);
     rtcSetSceneBuildQuality(top->scene, refit ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_MEDIUM);
+    // A deforming mesh keeps its triangles and moves its vertices: its BVH is built once and
+    // refitted to each pose, which keeps it valid (if looser as the pose departs from the
+    // first one) at a fraction of a rebuild.
+    for (std::uint32_t object : shared.deforming_objects) {
+      RTCScene blas = rtcNewScene(shared.device);
+      rtcSetSceneFlags(blas, RTC_SCENE_FLAG_DYNAMIC);
+      rtcSetSceneBuildQuality(blas, RTC_BUILD_QUALITY_LOW);
+      RTCGeometry geometry = make_triangle_geometry(shared.device, scene_->objects[object].mesh, RTC_BUILD_QUALITY_REFIT,
+                                                    &state.positions(scene_->objects[object], object));
+      rtcAttachGeometryByID(blas, geometry, 0);
+      rtcCommitScene(blas);
+      top->deforming_scenes.push_back(blas);
+      top->deforming_geometries.push_back(geometry);
+    }
+    const std::size_t first_deforming = shared.instance_object.size() - shared.deforming_objects.size();
     for (std::size_t i = 0; i < shared.instance_object.size(); ++i) {
       RTCGeometry instance = rtcNewGeometry(shared.device, RTC_GEOMETRY_TYPE_INSTANCE);
       const bool is_static = shared.instance_object[i] == kNoObject;
       const std::size_t dynamic_index = is_static ? 0 : i - (shared.static_scene ? 1 : 0);
-      rtcSetGeometryInstancedScene(instance, is_static ? shared.static_scene : shared.dynamic_scenes[dynamic_index]);
+      rtcSetGeometryInstancedScene(instance, is_static            ? shared.static_scene
+                                             : i >= first_deforming ? top->deforming_scenes[i - first_deforming]
+                                                                    : shared.dynamic_scenes[dynamic_index]);
       rtcSetGeometryTimeStepCount(instance, 1);
       const glm::mat4 identity(1.0f);
       rtcSetGeometryTransform(instance, 0, RTC_FORMAT_FLOAT4X4_COLUMN_MAJOR, &identity[0][0]);
@@ -449,6 +483,16 @@ std::shared_ptr<const AccelState> SceneAccel::update(const scene::SceneState& st
     pool_.push_back(top);
   }
   if (!top->built || top->geometry_version != state.geometry_version) {
+    for (std::size_t d = 0; d < shared.deforming_objects.size(); ++d) {
+      const std::uint32_t object = shared.deforming_objects[d];
+      const std::vector<glm::vec3>& pose = state.positions(scene_->objects[object], object);
+      RTCGeometry geometry = top->deforming_geometries[d];
+      std::memcpy(rtcGetGeometryBufferData(geometry, RTC_BUFFER_TYPE_VERTEX, 0), pose.data(),
+                  pose.size() * sizeof(glm::vec3));
+      rtcUpdateGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0);
+      rtcCommitGeometry(geometry);
+      rtcCommitScene(top->deforming_scenes[d]);
+    }
     for (std::size_t i = 0; i < shared.instance_object.size(); ++i) {
       const std::uint32_t object = shared.instance_object[i];
       if (object == kNoObject) continue;

@@ -2,7 +2,8 @@
 // Embree 3 acceleration structures for a Scene (DESIGN.md node `accel_update`).
 //
 // Layout: all static objects share one bottom-level scene built once at RTC_BUILD_QUALITY_HIGH;
-// every dynamic object has its own bottom-level scene, also built once (objects are rigid).
+// every rigid dynamic object has its own bottom-level scene, also built once. A deforming object
+// (skin, morph targets) has a bottom level per top-level scene, refitted to each state's pose.
 // A top-level scene instances them. An Embree scene may only be committed while nobody traces
 // it, so each state handed out owns its top-level scene exclusively until it is released:
 // SceneAccel keeps a small pool of top-level scenes and reuses one only when no AccelState
@@ -41,7 +42,7 @@ struct SurfaceHit {
   glm::vec3 shading_normal{0.0f};   // unit, world; flipped to the side the ray came from
   glm::vec3 geometric_normal{0.0f}; // unit, world; flipped to the side the ray came from
   glm::vec2 uv{0.0f};
-  glm::vec3 albedo{0.0f};   // texture-filtered for the ray's footprint
+  glm::vec3 albedo{0.0f};   // texture-filtered for the ray's footprint, times the vertex colours
   glm::vec3 emission{0.0f}; // radiance the surface emits (zero on its back side)
   bool front_face = true;   // the ray hit the side the winding's normal points to
 };
@@ -89,6 +90,10 @@ class AccelState {
   void occluded_stream(RTCRay* rays, unsigned count) const;
 
   const glm::mat4& object_transform(std::uint32_t object) const { return state_.object_transforms[object]; }
+  // An object's vertices in its own space at this state: its pose where it deforms.
+  const std::vector<glm::vec3>& object_positions(std::uint32_t object) const {
+    return state_.positions(scene_->objects[object], object);
+  }
   // World to object (mesh) space: rays in this space meet the mesh's own vertices.
   const glm::mat4& object_inverse_transform(std::uint32_t object) const { return inverse_transforms_[object]; }
 

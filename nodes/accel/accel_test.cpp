@@ -96,6 +96,71 @@ TEST(Accel, FreedTopLevelScenesAreReused) {
   EXPECT_EQ(accel.top_level_count(), 1u);
 }
 
+// A quad over the floor that a morph target lifts from y = 1 to y = 3 between t = 0 and t = 1:
+// its own bottom level is refitted to each pose, per top level, while the floor stays as built.
+std::shared_ptr<const scene::Scene> deforming_scene() {
+  auto scene = std::make_shared<scene::Scene>();
+  scene->materials.push_back(scene::Material{});
+  scene::Object floor;
+  floor.name = "floor";
+  floor.mesh.positions = {{-10, 0, -10}, {-10, 0, 10}, {10, 0, 10}, {10, 0, -10}};
+  floor.mesh.normals.assign(4, glm::vec3(0, 1, 0));
+  floor.mesh.uvs.assign(4, glm::vec2(0));
+  floor.mesh.triangles = {{0, 1, 2}, {0, 2, 3}};
+  floor.mesh.triangle_materials = {0, 0};
+  scene::Object lift = floor;
+  lift.name = "lift";
+  lift.mesh.positions = {{-1, 1, -1}, {-1, 1, 1}, {1, 1, 1}, {1, 1, -1}};
+  auto deformation = std::make_shared<scene::Deformation>();
+  scene::MorphTargets morph;
+  morph.position_deltas = {std::vector<glm::vec3>(4, glm::vec3(0, 2, 0))};
+  morph.default_weights = {0.0f};
+  scene::WeightTrack weights;
+  weights.times = {0.0, 1.0};
+  weights.values = {0.0f, 1.0f};
+  weights.count = 1;
+  morph.weights = weights;
+  deformation->morph = morph;
+  lift.deformation = deformation;
+  lift.dynamic = true;
+  scene->objects = {floor, lift};
+  scene->camera.keys.push_back(scene::CameraKey{});
+  scene->index_emitters();
+  return scene;
+}
+
+TEST(Accel, DeformingMeshIsRefittedPerStateAndStaticGeometryStays) {
+  const auto scene = deforming_scene();
+  SceneAccel accel(scene);
+  {
+    const auto early = accel.update(scene->state_at(0.0));
+    const auto middle = accel.update(scene->state_at(0.5));
+    const auto late = accel.update(scene->state_at(1.0));
+    // Three states in flight, three poses.
+    const std::shared_ptr<const AccelState> states[] = {early, middle, late};
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_EQ(probe(*states[i], 0.0f, 0.0f).first, 1u);
+      EXPECT_NEAR(probe(*states[i], 0.0f, 0.0f).second, 1.0f + static_cast<float>(i), 1e-5f);
+      EXPECT_EQ(probe(*states[i], 5.0f, 5.0f).first, 0u);
+      EXPECT_NEAR(probe(*states[i], 5.0f, 5.0f).second, 0.0f, 1e-5f);
+      // The hit's attributes come from the pose: the surface is where the ray met it.
+      RTCHit hit;
+      float t = 0.0f;
+      ASSERT_TRUE(states[i]->intersect(glm::vec3(0.3f, 10.0f, 0.2f), glm::vec3(0, -1, 0), 0.0f, 100.0f, &hit, &t));
+      const SurfaceHit surface = states[i]->surface(hit, glm::vec3(0, -1, 0), t, 0.0f);
+      EXPECT_NEAR(surface.position.y, 10.0f - t, 1e-5f);
+      EXPECT_NEAR(surface.object_position.y, 10.0f - t, 1e-5f);
+    }
+  }
+  // Released states free their top levels; a later pose reuses one and refits it.
+  const std::size_t pool = accel.top_level_count();
+  for (int frame = 0; frame < 6; ++frame) {
+    const auto state = accel.update(scene->state_at(0.2 * frame));
+    EXPECT_NEAR(probe(*state, -0.5f, 0.5f).second, 1.0f + 0.4f * frame, 1e-4f) << "frame " << frame;
+  }
+  EXPECT_EQ(accel.top_level_count(), pool);
+}
+
 // Sessions of `r2m serve` each run their own accel_update over one Scene: they must trace the
 // same bottom-level BVHs (built once), with their own top levels, and a scene loaded anew
 // (another Scene object) gets its own.

@@ -62,6 +62,7 @@ void store_pixel(const FrameSetup& setup, int x, int y, const glm::vec3& directi
   if (geom_id == RTC_INVALID_GEOMETRY_ID) {
     g.position[i] = g.object_position[i] = g.shading_normal[i] = g.geometric_normal[i] = g.albedo[i] = g.emission[i] =
         glm::vec3(0.0f);
+    g.barycentric[i] = glm::vec2(0.0f);
     g.view_depth[i] = g.distance[i] = std::numeric_limits<float>::infinity();
     g.object_id[i] = g.primitive_id[i] = kNoHit;
     return;
@@ -80,11 +81,12 @@ void store_pixel(const FrameSetup& setup, int x, int y, const glm::vec3& directi
     origin = glm::vec3(inverse * glm::vec4(origin, 1.0f));
     object_direction = glm::mat3(inverse) * direction;
   }
-  reintersect(origin, object_direction, object.mesh.positions[corners.x], object.mesh.positions[corners.y],
-              object.mesh.positions[corners.z], t, u, v);
+  const std::vector<glm::vec3>& positions = accel.object_positions(object_index);
+  reintersect(origin, object_direction, positions[corners.x], positions[corners.y], positions[corners.z], t, u, v);
   const accel::SurfaceHit s = accel.surface(object_index, prim_id, u, v, direction, t, setup.cone_spread);
   g.position[i] = s.position;
   g.object_position[i] = s.object_position;
+  g.barycentric[i] = glm::vec2(u, v);
   g.shading_normal[i] = s.shading_normal;
   g.geometric_normal[i] = s.geometric_normal;
   g.albedo[i] = s.albedo;

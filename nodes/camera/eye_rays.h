@@ -22,7 +22,7 @@ inline std::vector<graph::RowSpan> gbuffer_rows(const GBuffer& g) {
                      sizeof(Pixel) * static_cast<std::size_t>(g.width), g.height});
   };
   add(g.position), add(g.object_position), add(g.shading_normal), add(g.geometric_normal), add(g.albedo);
-  add(g.emission), add(g.view_depth), add(g.distance), add(g.object_id), add(g.primitive_id);
+  add(g.emission), add(g.view_depth), add(g.distance), add(g.object_id), add(g.primitive_id), add(g.barycentric);
   return spans;
 }
 }  // namespace r2m::camera

@@ -29,6 +29,9 @@ struct GBuffer {
 
   std::vector<glm::vec3> position;          // world hit point
   std::vector<glm::vec3> object_position;   // the hit in its object's mesh space (for motion)
+  // The hit's barycentrics (u, v weight corners 1 and 2 of primitive_id): where a deforming
+  // object's surface point is in another pose.
+  std::vector<glm::vec2> barycentric;
   std::vector<glm::vec3> shading_normal;    // unit, facing the camera
   std::vector<glm::vec3> geometric_normal;  // unit, facing the camera
   std::vector<glm::vec3> albedo;            // texture-filtered for the pixel footprint
@@ -46,6 +49,7 @@ struct GBuffer {
     const std::size_t n = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
     position.assign(n, glm::vec3(0.0f));
     object_position.assign(n, glm::vec3(0.0f));
+    barycentric.assign(n, glm::vec2(0.0f));
     shading_normal.assign(n, glm::vec3(0.0f));
     geometric_normal.assign(n, glm::vec3(0.0f));
     albedo.assign(n, glm::vec3(0.0f));

@@ -13,6 +13,20 @@ GBufferMotion::GBufferMotion(std::shared_ptr<const GBuffer> gbuffer, FrameClock 
   if (!gbuffer_ || !gbuffer_->scene) throw std::invalid_argument("GBufferMotion needs a traced G-buffer");
 }
 
+glm::vec3 surface_point_at(const GBuffer& g, std::size_t pixel, const scene::SceneState& state) {
+  const std::uint32_t index = g.object_id[pixel];
+  const scene::Object& object = g.scene->objects[index];
+  if (!object.dynamic) return g.object_position[pixel];
+  glm::vec3 point = g.object_position[pixel];
+  if (const scene::DeformedVertices* pose = state.pose(index)) {
+    const glm::uvec3 corners = object.mesh.triangles[g.primitive_id[pixel]];
+    const glm::vec2 b = g.barycentric[pixel];
+    point = (1.0f - b.x - b.y) * pose->positions[corners.x] + b.x * pose->positions[corners.y] +
+            b.y * pose->positions[corners.z];
+  }
+  return glm::vec3(state.object_transforms[index] * glm::vec4(point, 1.0f));
+}
+
 MotionField GBufferMotion::toward(int reference_frame, const MotionSource* reference) const {
   MotionField field;
   toward(reference_frame, reference, field);
@@ -55,10 +69,7 @@ void GBufferMotion::toward(int reference_frame, const MotionSource* reference, M
         float depth = 0.0f;
         bool valid;
         if (g.hit(i)) {
-          const std::uint32_t object = g.object_id[i];
-          const glm::vec3 world = g.scene->objects[object].dynamic
-                                      ? glm::vec3(state.object_transforms[object] * glm::vec4(g.object_position[i], 1.0f))
-                                      : g.object_position[i];
+          const glm::vec3 world = surface_point_at(g, i, state);
           there = camera.project(world, width, height, &depth);
           valid = depth > 0.0f;
         } else {

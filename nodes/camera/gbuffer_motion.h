@@ -1,7 +1,8 @@
 #pragma once
 // Exact motion from a G-buffer (ALGORITHMS.md §6): each pixel's visible point, kept in its
 // object's own space, is re-transformed with the reference frame's object transform and
-// projected with the reference frame's camera. Background pixels (rays to infinity) move
+// projected with the reference frame's camera. A deforming object's point is the same
+// barycentric point of the same triangle in the reference frame's pose. Background pixels (rays to infinity) move
 // with the camera rotation only. Off-screen points, and points behind the reference camera,
 // are invalid; when the reference frame's own MotionSource is given, points hidden there
 // (their depth disagrees with what that frame saw in the pixel they land in)
@@ -19,6 +20,10 @@ struct FrameClock {
   double start_time = 0.0;
   double time_of(int frame) const { return start_time + static_cast<double>(frame) / fps; }
 };
+
+// Where the surface point seen in `pixel` (a hit) is in world space at `state`, another
+// frame's scene state.
+glm::vec3 surface_point_at(const GBuffer& g, std::size_t pixel, const scene::SceneState& state);
 
 class GBufferMotion final : public MotionSource {
  public:

@@ -26,12 +26,14 @@
 //           "threshold.map -> reproject.previous_map {delay: 1}", reproject.map -> indirect.threshold]
 #include "nodes/reproject/reproject.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <oneapi/tbb/parallel_for.h>
 
 #include "graph/node.h"
 #include "nodes/camera/eye_rays.h"
+#include "nodes/camera/gbuffer_motion.h"
 #include "nodes/perceptual/threshold_map.h"
 
 namespace r2m::reproject {
@@ -43,6 +45,20 @@ namespace {
 glm::mat4 object_transform(const scene::Scene& scene, std::uint32_t object, double time) {
   const scene::Object& o = scene.objects[object];
   return o.dynamic ? o.motion.at(time) : glm::mat4(1.0f);
+}
+
+// A deforming object's shading normal at a pixel's barycentric point in `state`'s pose, world.
+glm::vec3 pose_normal(const camera::GBuffer& g, std::size_t pixel, const scene::SceneState& state) {
+  const std::uint32_t object = g.object_id[pixel];
+  const scene::DeformedVertices& pose = *state.pose(object);
+  const glm::uvec3 corners = g.scene->objects[object].mesh.triangles[g.primitive_id[pixel]];
+  const glm::vec2 b = g.barycentric[pixel];
+  const glm::vec3 n =
+      (1.0f - b.x - b.y) * pose.normals[corners.x] + b.x * pose.normals[corners.y] + b.y * pose.normals[corners.z];
+  const glm::mat3 normal_matrix = glm::inverse(glm::transpose(glm::mat3(state.object_transforms[object])));
+  const glm::vec3 world = normal_matrix * n;
+  const float length = glm::length(world);
+  return length > 0.0f ? world / length : glm::vec3(0.0f);
 }
 
 }  // namespace
@@ -59,6 +75,11 @@ void reproject_map(const camera::GBuffer& current, const camera::GBuffer& previo
   if (previous.width != previous_map.width || previous.height != previous_map.height || !current.scene) return;
   const scene::Scene& scene = *current.scene;
   const int previous_width = previous.width, previous_height = previous.height;
+  // Deforming objects: the surface point and normal in both frames' poses.
+  const bool deforming = std::any_of(scene.objects.begin(), scene.objects.end(),
+                                     [](const scene::Object& o) { return o.deforms(); });
+  const scene::SceneState now_state = deforming ? scene.state_at(current.time) : scene::SceneState{};
+  const scene::SceneState then_state = deforming ? scene.state_at(previous.time) : scene::SceneState{};
 
   oneapi::tbb::parallel_for(0, height, [&](int y) {
     for (int x = 0; x < width; ++x) {
@@ -66,11 +87,19 @@ void reproject_map(const camera::GBuffer& current, const camera::GBuffer& previo
       const std::uint32_t object = current.object_id[pixel];
       if (object == camera::kNoHit) continue;
       // The surface point and its normal at frame t-1.
-      const glm::mat4 now = object_transform(scene, object, current.time);
-      const glm::mat4 then = object_transform(scene, object, previous.time);
-      const glm::vec3 point = glm::vec3(then * glm::vec4(current.object_position[pixel], 1.0f));
-      const glm::mat3 normal_now_to_then = glm::inverse(glm::transpose(glm::mat3(then))) * glm::transpose(glm::mat3(now));
-      const glm::vec3 normal = glm::normalize(normal_now_to_then * current.shading_normal[pixel]);
+      glm::vec3 point, normal;
+      if (scene.objects[object].deforms()) {
+        point = camera::surface_point_at(current, pixel, then_state);
+        normal = pose_normal(current, pixel, then_state);
+        // The G-buffer's normal faces the camera; the pose's faces the way its winding does.
+        if (glm::dot(pose_normal(current, pixel, now_state), current.shading_normal[pixel]) < 0.0f) normal = -normal;
+      } else {
+        const glm::mat4 now = object_transform(scene, object, current.time);
+        const glm::mat4 then = object_transform(scene, object, previous.time);
+        point = glm::vec3(then * glm::vec4(current.object_position[pixel], 1.0f));
+        const glm::mat3 normal_now_to_then = glm::inverse(glm::transpose(glm::mat3(then))) * glm::transpose(glm::mat3(now));
+        normal = glm::normalize(normal_now_to_then * current.shading_normal[pixel]);
+      }
       float depth = 0.0f;
       const glm::vec2 at = previous.camera.project(point, previous_width, previous_height, &depth);
       if (!(depth > 0.0f)) continue;
