@@ -6,3 +6,4 @@ target_link_libraries(r2m_scene PUBLIC r2m_deps r2m_graph PRIVATE tinyobjloader:
 target_compile_definitions(r2m_scene PUBLIC GLM_ENABLE_EXPERIMENTAL)
 
 r2m_test(r2m_scene_test SOURCES scene_test.cpp LIBS r2m_scene)
+r2m_test(r2m_gltf_test SOURCES gltf_test.cpp LIBS r2m_scene)
