@@ -30,3 +30,7 @@ if(R2M_FUZZ)
   add_subdirectory(fuzz)
 endif()
 
+# The walking figure of scenes/walker.yaml: build/tests/write_walker scenes/walker/walker.gltf
+# regenerates the committed file (the scene test checks that it is up to date).
+add_executable(write_walker write_walker.cpp)
+target_link_libraries(write_walker PRIVATE r2m_deps)

@@ -286,7 +286,10 @@ int bench_paper(const BenchOptions& options) {
   done += paper_table_scene(options, "sponza", "SPONZA");
   done += paper_table_scene(options, "sibenik", "SIBENIK");
   done += paper_conference_study(options);
-  fmt::print("\n{} of 4 studies ran in {:.0f} s (others skipped: assets absent?)\n", done,
+  // Not in the paper: a deforming character, where the exact motion the coupling rests on must
+  // hold per vertex (the paper's scenes move rigid objects only).
+  done += paper_table_scene(options, "walker", "WALKER (a skinned, walking figure; not in the paper)");
+  fmt::print("\n{} of 5 studies ran in {:.0f} s (others skipped: assets absent?)\n", done,
              std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
   return done > 0 ? 0 : exit_failed;
 }

@@ -3,6 +3,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iterator>
 #include <set>
 
@@ -87,16 +88,20 @@ struct WarpScore {
 // Bilinear resampling of the reference image (edges, checker texels) bounds the warped PSNR at
 // about 30-36 dB at these sizes however exact the vectors are; the margins below are what
 // exact vectors give over no motion compensation, the sub-pixel test checks exactness itself.
-WarpScore warp_score(const Rendered& current, const Rendered& reference, const FrameClock& clock) {
+// `counted` (default: every pixel) restricts the score to some pixels of frame t.
+WarpScore warp_score(const Rendered& current, const Rendered& reference, const FrameClock& clock,
+                     const std::function<bool(std::size_t pixel)>& counted = {}) {
   const GBuffer& g = *current.gbuffer;
   GBufferMotion motion(current.gbuffer, clock);
   GBufferMotion reference_motion(reference.gbuffer, clock);
   const MotionField field = motion.toward(reference.gbuffer->frame, &reference_motion);
   double warped = 0.0, unwarped = 0.0;
-  std::size_t valid = 0;
+  std::size_t valid = 0, pixels = 0;
   for (int y = 0; y < g.height; ++y) {
     for (int x = 0; x < g.width; ++x) {
       const std::size_t i = static_cast<std::size_t>(y) * g.width + x;
+      if (counted && !counted(i)) continue;
+      ++pixels;
       if (!field.valid[i]) continue;
       ++valid;
       const glm::vec3 predicted = bilinear(reference.image, g.width, g.height, static_cast<float>(x) + 0.5f + field.dx[i],
@@ -107,7 +112,7 @@ WarpScore warp_score(const Rendered& current, const Rendered& reference, const F
       unwarped += glm::dot(u, u);
     }
   }
-  return {psnr(warped, valid), psnr(unwarped, valid), static_cast<double>(valid) / static_cast<double>(g.pixel_count())};
+  return {psnr(warped, valid), psnr(unwarped, valid), static_cast<double>(valid) / static_cast<double>(std::max<std::size_t>(pixels, 1))};
 }
 
 TEST(EyeRays, AllTraceModesGiveIdenticalGBuffers) {
@@ -291,6 +296,124 @@ TEST(Motion, VectorsLandOnTheSamePointInTheReferenceFrame) {
   EXPECT_GT(max_moved, 3.0);  // the ball and the camera moved by pixels, not by nothing
   ASSERT_GT(checked, g.pixel_count() * 9 / 10);
   EXPECT_GT(static_cast<double>(close) / checked, 0.999);
+}
+
+// A deforming mesh's motion is as exact as a rigid object's: on the walking figure (a skin and
+// a morph target, refitted per frame) warping frame t-1 by the renderer's vectors predicts frame
+// t at least as well as on the rigid objects' pixels, with warp_score's measure. Two things that
+// are not the vectors are held equal: the texture (the rigid pixels compared are those wearing
+// the figure's material, on the crate) and mixed bilinear taps (both are scored where the four
+// taps around the landing point show the pixel's own object at its depth; silhouettes and limbs
+// crossing limbs would mix surfaces whatever the vectors).
+TEST(Motion, DeformingFigureWarpsAtLeastAsWellAsRigidObjects) {
+  const auto scene = scene::load_scene(source_dir() / "scenes/walker.yaml");
+  const FrameClock clock{30.0, 0.0};
+  constexpr int kSize = 160;
+  Renderer renderer(scene, kSize, kSize, clock);
+  for (int frame : {12, 31, 50}) {
+    SCOPED_TRACE(testing::Message() << "frame " << frame);
+    const Rendered previous = renderer.frame(frame - 1), current = renderer.frame(frame);
+    save_artefact("walker_" + std::to_string(frame), kSize, kSize, current.image);
+    const GBuffer& g = *current.gbuffer;
+    const GBuffer& r = *previous.gbuffer;
+    GBufferMotion motion(current.gbuffer, clock), previous_motion(previous.gbuffer, clock);
+    const MotionField field = motion.toward(frame - 1, &previous_motion);
+    const scene::SceneState previous_state = scene->state_at(clock.time_of(frame - 1));
+    auto interior = [&](std::size_t i) {
+      if (!field.valid[i]) return false;
+      const float fx = static_cast<float>(i % kSize) + field.dx[i], fy = static_cast<float>(i / kSize) + field.dy[i];
+      const int x0 = static_cast<int>(std::floor(fx)), y0 = static_cast<int>(std::floor(fy));
+      const float depth = r.camera.view_depth(surface_point_at(g, i, previous_state));
+      for (int dy = 0; dy < 2; ++dy)
+        for (int dx = 0; dx < 2; ++dx) {
+          const int x = std::clamp(x0 + dx, 0, kSize - 1), y = std::clamp(y0 + dy, 0, kSize - 1);
+          const std::size_t j = static_cast<std::size_t>(y) * kSize + x;
+          if (r.object_id[j] != g.object_id[i] || std::abs(r.view_depth[j] - depth) > 0.01f * depth) return false;
+        }
+      return true;
+    };
+    std::uint32_t figure_material = 0;
+    for (const scene::Object& object : scene->objects)
+      if (object.deforms()) figure_material = object.mesh.triangle_materials.front();
+    auto wears_figure_material = [&](std::size_t i) {
+      return scene->objects[g.object_id[i]].mesh.triangle_materials[g.primitive_id[i]] == figure_material;
+    };
+    auto on_figure = [&](std::size_t i) { return g.hit(i) && scene->objects[g.object_id[i]].deforms(); };
+    auto on_rigid = [&](std::size_t i) { return g.hit(i) && !scene->objects[g.object_id[i]].deforms(); };
+    std::size_t figure_pixels = 0, rigid_pixels = 0;
+    for (std::size_t i = 0; i < g.pixel_count(); ++i) {
+      figure_pixels += on_figure(i) && interior(i) ? 1 : 0;
+      rigid_pixels += on_rigid(i) && wears_figure_material(i) && interior(i) ? 1 : 0;
+    }
+    ASSERT_GT(figure_pixels, 500u);
+    ASSERT_GT(rigid_pixels, 200u);
+    const WarpScore figure = warp_score(current, previous, clock, [&](std::size_t i) { return on_figure(i) && interior(i); });
+    const WarpScore rigid = warp_score(current, previous, clock,
+                                       [&](std::size_t i) { return on_rigid(i) && wears_figure_material(i) && interior(i); });
+    const WarpScore figure_all = warp_score(current, previous, clock, on_figure);
+    const WarpScore rigid_all = warp_score(current, previous, clock, on_rigid);
+    std::printf("walker frame %d -> %d: figure warped %.1f dB (unwarped %.1f), rigid in its material %.1f dB (unwarped "
+                "%.1f); over all pixels: figure %.1f dB (%.1f%% valid), rigid %.1f dB (%.1f%% valid)\n",
+                frame, frame - 1, figure.warped_psnr, figure.unwarped_psnr, rigid.warped_psnr, rigid.unwarped_psnr,
+                figure_all.warped_psnr, 100.0 * figure_all.valid_fraction, rigid_all.warped_psnr,
+                100.0 * rigid_all.valid_fraction);
+    EXPECT_GE(figure.warped_psnr, rigid.warped_psnr);
+    EXPECT_GT(figure.warped_psnr, figure.unwarped_psnr + 10.0);
+    EXPECT_GT(figure_all.warped_psnr, figure_all.unwarped_psnr + 10.0);
+    EXPECT_GT(figure_all.valid_fraction, 0.8);
+  }
+}
+
+// Exactness on the deforming figure without resampling: where a valid vector lands on the same
+// body part, the surface point taken to the reference frame's pose is the point that frame's
+// own eye ray saw, within the pixel's footprint.
+TEST(Motion, DeformingFigureVectorsLandOnTheSameSurfacePoint) {
+  const auto scene = scene::load_scene(source_dir() / "scenes/walker.yaml");
+  const FrameClock clock{30.0, 0.0};
+  Renderer renderer(scene, 160, 160, clock);
+  const Rendered current = renderer.frame(20), reference = renderer.frame(17);
+  GBufferMotion motion(current.gbuffer, clock), reference_motion(reference.gbuffer, clock);
+  const MotionField field = motion.toward(17, &reference_motion);
+  const GBuffer& g = *current.gbuffer;
+  const GBuffer& r = *reference.gbuffer;
+  const scene::SceneState reference_state = scene->state_at(clock.time_of(17));
+  // The figure's body parts: the connected pieces of its mesh (union-find over shared vertices).
+  const scene::Object* figure = nullptr;
+  for (const scene::Object& object : scene->objects)
+    if (object.deforms()) figure = &object;
+  ASSERT_NE(figure, nullptr);
+  std::vector<std::uint32_t> root(figure->mesh.positions.size());
+  for (std::uint32_t v = 0; v < root.size(); ++v) root[v] = v;
+  const std::function<std::uint32_t(std::uint32_t)> find = [&](std::uint32_t v) {
+    return root[v] == v ? v : root[v] = find(root[v]);
+  };
+  for (const glm::uvec3& t : figure->mesh.triangles) {
+    root[find(t.y)] = find(t.x);
+    root[find(t.z)] = find(t.x);
+  }
+  std::vector<std::uint32_t> part(figure->mesh.triangles.size());
+  for (std::size_t t = 0; t < part.size(); ++t) part[t] = find(figure->mesh.triangles[t].x);
+  std::size_t checked = 0, close = 0;
+  double max_moved = 0.0;
+  for (std::size_t i = 0; i < g.pixel_count(); ++i) {
+    if (!field.valid[i] || !g.hit(i) || !scene->objects[g.object_id[i]].deforms()) continue;
+    const float x = static_cast<float>(i % 160) + 0.5f + field.dx[i], y = static_cast<float>(i / 160) + 0.5f + field.dy[i];
+    const std::size_t j = static_cast<std::size_t>(y) * 160 + static_cast<std::size_t>(x);
+    if (r.object_id[j] != g.object_id[i]) continue;
+    const glm::vec3 view = glm::normalize(r.position[j] - r.camera.position);
+    const float slant = std::max(std::abs(glm::dot(view, r.geometric_normal[j])), 0.2f);
+    const float footprint = r.distance[j] * r.camera.pixel_spread(160) / slant;
+    const glm::vec3 point = surface_point_at(g, i, reference_state);
+    // A limb that passes through another within the occlusion test's depth tolerance shows the
+    // other body part there: not the same surface.
+    if (part[g.primitive_id[i]] != part[r.primitive_id[j]]) continue;
+    ++checked;
+    close += glm::distance(point, r.position[j]) <= footprint ? 1 : 0;
+    max_moved = std::max(max_moved, static_cast<double>(std::hypot(field.dx[i], field.dy[i])));
+  }
+  EXPECT_GT(max_moved, 5.0);  // the figure walked and swung its limbs by pixels
+  ASSERT_GT(checked, 1000u);
+  EXPECT_GT(static_cast<double>(close) / checked, 0.995);
 }
 
 // Numerical stability: the same box at millimetre and at kilometre scale gives finite

@@ -1,6 +1,6 @@
 // glTF as users export it, on small files the tests write (tests/gltf_builder.h): skins, morph
 // targets, sparse and quantised accessors, vertex colours, texture transforms, punctual lights,
-// sampler modes, required extensions.
+// sampler modes, required extensions, and the walking figure of scenes/walker.yaml.
 #include <cmath>
 #include <fstream>
 #include <random>
@@ -19,6 +19,7 @@
 
 #include "nodes/scene/scene.h"
 #include "tests/gltf_builder.h"
+#include "tests/walker_figure.h"
 
 namespace r2m::scene {
 namespace {
@@ -445,6 +446,42 @@ TEST(GltfHonesty, EveryProblemOfAFileIsInItsOneError) {
   EXPECT_NE(error.find("2 problems"), std::string::npos) << error;
   EXPECT_NE(error.find("node 'first'"), std::string::npos) << error;
   EXPECT_NE(error.find("node 'second'"), std::string::npos) << error;
+}
+
+TEST(GltfWalker, CommittedFigureIsWhatTheGeneratorWrites) {
+  std::ifstream in(source_dir() / "scenes/walker/walker.gltf", std::ios::binary);
+  std::stringstream committed;
+  committed << in.rdbuf();
+  EXPECT_TRUE(committed.str() == testing::walker_gltf())
+      << "scenes/walker/walker.gltf is stale: build/tests/write_walker scenes/walker/walker.gltf";
+}
+
+TEST(GltfWalker, SceneHasOneDeformingFigureThatWalksAndBreathes) {
+  const auto scene = load_scene(source_dir() / "scenes/walker.yaml");
+  const Object* figure = nullptr;
+  for (const Object& object : scene->objects)
+    if (object.deforms()) {
+      EXPECT_EQ(figure, nullptr) << "two deforming objects";
+      figure = &object;
+    }
+  ASSERT_NE(figure, nullptr);
+  EXPECT_TRUE(figure->deformation->skin.has_value());
+  EXPECT_TRUE(figure->deformation->morph.has_value());
+  EXPECT_TRUE(scene->statistics.warnings.empty()) << warnings(*scene);
+  // The walk cycle loops every second: the pose at t and t + 1 is the same.
+  const std::uint32_t index = static_cast<std::uint32_t>(figure - scene->objects.data());
+  const SceneState a = scene->state_at(0.3), b = scene->state_at(1.3);
+  const auto& pa = a.positions(*figure, index);
+  const auto& pb = b.positions(*figure, index);
+  for (std::size_t v = 0; v < pa.size(); v += 97) EXPECT_NEAR(glm::distance(pa[v], pb[v]), 0.0f, 1e-4f);
+  // Every pose lies in the mesh's pose bounds.
+  const Bounds bounds = figure->mesh.bounds();
+  for (double t = 0.0; t < 1.0; t += 0.037) {
+    const SceneState state = scene->state_at(t);
+    for (const glm::vec3& p : state.positions(*figure, index)) {
+      EXPECT_TRUE(glm::all(glm::greaterThanEqual(p, bounds.min)) && glm::all(glm::lessThanEqual(p, bounds.max)));
+    }
+  }
 }
 
 }  // namespace
