@@ -62,6 +62,46 @@ TEST(Reproject, CarriesValuesAlongTheExactMotion) {
   EXPECT_GT(static_cast<double>(close) / valid, 0.97);
 }
 
+// On a deforming mesh the point is the same barycentric point of the same triangle in the
+// previous pose: a map of each pixel's rest-pose coordinate on the walking figure is carried to
+// where that point of its skin is now (moving it rigidly with the object would not).
+TEST(Reproject, CarriesValuesAlongADeformingFiguresMotion) {
+  auto scene = scene::load_scene(testing::source_dir() / "scenes" / "walker.yaml");
+  accel::SceneAccel scene_accel(scene);
+  camera::EyeRayOptions options;
+  options.width = options.height = 128;
+  // A fifth of a second apart, so the limbs swing well past a pixel's footprint.
+  TwoFrames frames;
+  for (int f : {15, 21}) {
+    auto state = scene_accel.update(scene->state_at(f / 30.0));
+    camera::trace_eye_rays(*state, options, f, f == 15 ? *frames.previous : *frames.current);
+  }
+  auto rest_x = [&](const camera::GBuffer& g, std::size_t i) {
+    const scene::TriangleMesh& mesh = scene->objects[g.object_id[i]].mesh;
+    const glm::uvec3 c = mesh.triangles[g.primitive_id[i]];
+    const glm::vec2 b = g.barycentric[i];
+    return (1.0f - b.x - b.y) * mesh.positions[c.x].x + b.x * mesh.positions[c.y].x + b.y * mesh.positions[c.z].x;
+  };
+  perceptual::ThresholdMap map = coordinate_map(*frames.previous);
+  for (std::size_t i = 0; i < frames.previous->pixel_count(); ++i)
+    if (frames.previous->hit(i) && scene->objects[frames.previous->object_id[i]].deforms())
+      map.threshold[i] = rest_x(*frames.previous, i) + 10.0f;
+  perceptual::ThresholdMap result;
+  reproject_map(*frames.current, *frames.previous, map, {}, result);
+  std::size_t figure = 0, valid = 0, close = 0;
+  for (std::size_t i = 0; i < frames.current->pixel_count(); ++i) {
+    if (!frames.current->hit(i) || !scene->objects[frames.current->object_id[i]].deforms()) continue;
+    ++figure;
+    if (!result.holds(i)) continue;
+    ++valid;
+    // Within about a pixel's footprint on the figure (2 cm at this resolution).
+    if (std::abs(result.threshold[i] - (rest_x(*frames.current, i) + 10.0f)) < 0.03f) ++close;
+  }
+  ASSERT_GT(figure, 300u);
+  EXPECT_GT(static_cast<double>(valid) / figure, 0.8);
+  EXPECT_GT(static_cast<double>(close) / valid, 0.95);
+}
+
 TEST(Reproject, DisoccludedPixelsBesideTheMovingBallAreInvalid) {
   const TwoFrames frames = render_cornell_box(96);
   perceptual::ThresholdMap result;
