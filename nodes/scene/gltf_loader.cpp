@@ -270,6 +270,7 @@ class GltfReader {
   std::vector<MaterialUse> materials_;
   std::vector<TransformTrack> node_tracks_;
   std::map<int, WeightTrack> weight_tracks_;  // by node
+  std::set<int> weights_used_;                 // nodes whose weight track drives morph targets
   std::vector<int> parent_;
   std::optional<TimeRange> clip_;             // every animation's keys
 };
@@ -755,6 +756,7 @@ void GltfReader::read_mesh_node(int node_index, GltfResult& result) {
         throw Problem{fmt::format("{}: its weights animation has {} weights for {} morph targets", label,
                                   it->second.count, morph->position_deltas.size())};
       morph->weights = it->second;
+      weights_used_.insert(node_index);
     }
   }
   // A skinned mesh is placed by its joints alone (the glTF spec ignores the mesh node's own
@@ -907,6 +909,8 @@ GltfResult GltfReader::read() {
       if (*it >= 0 && static_cast<std::size_t>(*it) < model_.nodes.size()) stack.push_back(*it);
   }
 
+  for (const auto& [node, track] : weight_tracks_)
+    if (!weights_used_.count(node)) ignored("weights animations of nodes without morph targets", node_label(node));
   for (const auto& [feature, where] : ignored_) {
     std::vector<std::string> names(where.begin(), where.end());
     const std::size_t shown = std::min<std::size_t>(names.size(), 5);

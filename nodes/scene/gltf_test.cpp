@@ -424,6 +424,8 @@ TEST(GltfHonesty, IgnoredExtensionsAndFeaturesAreWarnedWithFileAndObject) {
   gltf.add("meshes", {{"primitives", {{{"attributes", {{"POSITION", gltf.accessor(std::vector<float>{0, 0, 0, 1, 0, 0}, "VEC3")}}},
                                         {"mode", 1}}}}});
   gltf.node({{"name", "wire"}, {"mesh", 1}});
+  // Weights for a mesh without morph targets drive nothing.
+  animate(gltf, 0, "weights", scalar_keys(gltf, {0, 1}), gltf.accessor(std::vector<float>{0, 1}, "SCALAR"));
   const auto scene = load(gltf, ", use_camera: true");
   const std::string all = warnings(*scene);
   EXPECT_TRUE(has_warning(*scene, "model.gltf")) << all;
@@ -432,6 +434,7 @@ TEST(GltfHonesty, IgnoredExtensionsAndFeaturesAreWarnedWithFileAndObject) {
   EXPECT_TRUE(has_warning(*scene, "orthographic")) << all;
   EXPECT_TRUE(has_warning(*scene, "'plan'")) << all;
   EXPECT_TRUE(has_warning(*scene, "node 'wire'")) << all;
+  EXPECT_TRUE(has_warning(*scene, "weights animations of nodes without morph targets: node 'quad'")) << all;
   EXPECT_NEAR(scene->state_at(0.0).camera.position.z, 4.0f, 1e-6f);  // the perspective one
 }
 
