@@ -41,9 +41,10 @@ class TempDir {
   }
   ~TempDir() { fs::remove_all(path_); }
   fs::path write(const std::string& name, const std::string& text) const {
-    std::ofstream(path_ / name) << text;
+    std::ofstream(path_ / name, std::ios::binary) << text;
     return path_ / name;
   }
+  const fs::path& path() const { return path_; }
 
  private:
   fs::path path_;
@@ -410,6 +411,37 @@ TEST(GltfHonesty, UnknownRequiredExtensionsAreRefusedByName) {
   EXPECT_NE(error.find("model.gltf"), std::string::npos) << error;
   EXPECT_NE(error.find("'KHR_draco_mesh_compression'"), std::string::npos) << error;
   EXPECT_NE(error.find("'EXT_made_up'"), std::string::npos) << error;
+}
+
+// A binary glTF: its JSON chunk is what the required extensions are read from.
+TEST(GltfHonesty, BinaryFilesLoadAndTheirRequiredExtensionsAreChecked) {
+  auto glb = [](const GltfBuilder& gltf) {
+    std::string json = gltf.text();
+    while (json.size() % 4) json += ' ';
+    std::string out = "glTF";
+    auto u32 = [&](std::uint32_t v) { out.append(reinterpret_cast<const char*>(&v), 4); };
+    u32(2);
+    u32(static_cast<std::uint32_t>(12 + 8 + json.size()));
+    u32(static_cast<std::uint32_t>(json.size()));
+    u32(0x4E4F534Au);  // "JSON"
+    return out + json;
+  };
+  GltfBuilder gltf;
+  quad_mesh(gltf);
+  gltf.node({{"name", "quad"}, {"mesh", 0}});
+  TempDir dir;
+  dir.write("model.glb", glb(gltf));
+  const auto scene = load_scene(dir.write("scene.yaml", "objects:\n  - {name: m, mesh: model.glb}\n"
+                                                        "camera: {keys: [{position: [0, 0, 5], target: [0, 0, 0]}]}\n"));
+  EXPECT_EQ(scene->triangle_count(), 2u);
+  gltf.json["extensionsRequired"] = {"EXT_meshopt_compression"};
+  dir.write("model.glb", glb(gltf));
+  try {
+    load_scene(dir.path() / "scene.yaml");
+    ADD_FAILURE() << "loaded";
+  } catch (const SceneError& error) {
+    EXPECT_NE(std::string(error.what()).find("'EXT_meshopt_compression'"), std::string::npos) << error.what();
+  }
 }
 
 TEST(GltfHonesty, IgnoredExtensionsAndFeaturesAreWarnedWithFileAndObject) {
