@@ -450,14 +450,15 @@ std::shared_ptr<const AccelState> SceneAccel::update(const scene::SceneState& st
     const bool refit = options_.update == UpdateMode::refit;
     rtcSetSceneFlags(top->scene, refit ? RTC_SCENE_FLAG_DYNAMIC : RTC_SCENE_FLAG_NONE);
     rtcSetSceneBuildQuality(top->scene, refit ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_MEDIUM);
-    // A deforming mesh keeps its triangles and moves its vertices: its BVH is built once and
-    // refitted to each pose, which keeps it valid (if looser as the pose departs from the
-    // first one) at a fraction of a rebuild.
+    // A deforming mesh keeps its triangles and moves its vertices: refitting its BVH to each
+    // pose keeps it valid (if looser as the pose departs from the first one) at a fraction of a
+    // rebuild; `rebuild` builds it anew per pose, as it does the top level.
     for (std::uint32_t object : shared.deforming_objects) {
       RTCScene blas = rtcNewScene(shared.device);
-      rtcSetSceneFlags(blas, RTC_SCENE_FLAG_DYNAMIC);
-      rtcSetSceneBuildQuality(blas, RTC_BUILD_QUALITY_LOW);
-      RTCGeometry geometry = make_triangle_geometry(shared.device, scene_->objects[object].mesh, RTC_BUILD_QUALITY_REFIT,
+      rtcSetSceneFlags(blas, refit ? RTC_SCENE_FLAG_DYNAMIC : RTC_SCENE_FLAG_NONE);
+      rtcSetSceneBuildQuality(blas, refit ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_MEDIUM);
+      RTCGeometry geometry = make_triangle_geometry(shared.device, scene_->objects[object].mesh,
+                                                    refit ? RTC_BUILD_QUALITY_REFIT : RTC_BUILD_QUALITY_MEDIUM,
                                                     &state.positions(scene_->objects[object], object));
       rtcAttachGeometryByID(blas, geometry, 0);
       rtcCommitScene(blas);

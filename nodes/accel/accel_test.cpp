@@ -129,9 +129,9 @@ std::shared_ptr<const scene::Scene> deforming_scene() {
   return scene;
 }
 
-TEST(Accel, DeformingMeshIsRefittedPerStateAndStaticGeometryStays) {
+TEST_P(AccelModes, DeformingMeshFollowsItsPosePerStateAndStaticGeometryStays) {
   const auto scene = deforming_scene();
-  SceneAccel accel(scene);
+  SceneAccel accel(scene, AccelOptions{GetParam()});
   {
     const auto early = accel.update(scene->state_at(0.0));
     const auto middle = accel.update(scene->state_at(0.5));

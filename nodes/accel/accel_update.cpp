@@ -2,7 +2,8 @@
 //
 // The static geometry is built once at high quality when the node starts on the first
 // frame; dynamic objects are instances whose transforms are updated every frame by refitting
-// or rebuilding the top level (see accel.h). The output's version follows the geometry and
+// or rebuilding the top level, and deforming ones (skins, morph targets) have their own bottom
+// level refitted or rebuilt to each pose (see accel.h). The output's version follows the geometry and
 // the lights only, not the camera: a camera walkthrough of a static scene leaves photon
 // tracing and the light tree cached.
 //
