@@ -3,6 +3,9 @@ if(TARGET r2m_sink)
   r2m_test(golden_pipeline_test SOURCES golden_pipeline_test.cpp LIBS r2m_sink r2m_deps LABEL integration)
   target_compile_definitions(golden_pipeline_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
   add_dependencies(golden_pipeline_test r2m)
+  r2m_test(gltf_pipeline_test SOURCES gltf_pipeline_test.cpp LIBS r2m_deps LABEL integration)
+  target_compile_definitions(gltf_pipeline_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
+  add_dependencies(gltf_pipeline_test r2m)
 endif()
 
 r2m_test(registry_test SOURCES registry_test.cpp LIBS r2m_nodes)
@@ -26,3 +29,8 @@ add_subdirectory(distributed)
 if(R2M_FUZZ)
   add_subdirectory(fuzz)
 endif()
+
+# The walking figure of scenes/walker.yaml: build/tests/write_walker scenes/walker/walker.gltf
+# regenerates the committed file (the scene test checks that it is up to date).
+add_executable(write_walker write_walker.cpp)
+target_link_libraries(write_walker PRIVATE r2m_deps)
