@@ -27,6 +27,7 @@ struct CodedPicture {
   std::int64_t dts = 0;        // decode time, in frames (dts <= pts)
   int quantiser_scale = 0;     // the quantiser_scale (paper's qscale) used for the picture (mean if it varied per macroblock)
   double psnr_y = 0.0;         // reconstruction against the source frame, luma, dB
+  bool repeated = false;       // coded as a repeat of its reference: the rate control afforded nothing more
   std::vector<std::uint8_t> bytes;  // the access unit
 };
 

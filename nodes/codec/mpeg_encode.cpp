@@ -41,6 +41,11 @@
 // input; it needs CBR (`bitrate` > 0, the target until the first input) and takes effect from
 // the next coded picture, the rest of the GOP budgeted at the new rate.
 //
+// A picture that would underflow the VBV is coded with less, down to a repeat of its
+// reference (every macroblock skipped; an I-picture's slot then holds the repeat and the next
+// frame becomes the I-picture): the stream never ends for want of bits. The frame stat
+// `repeated` marks such pictures.
+//
 // Picture size (padded to whole macroblocks internally) and frame rate are the pipeline's.
 // The last frame flushes the pictures held for reordering into that frame's message.
 // Inputs: frame (display_frame), motion (motion, optional: without it only zero and
@@ -184,6 +189,7 @@ class MpegEncode : public graph::Node {
       context.frame_stat("bits", picture_bits, picture.display_index);
       context.frame_stat("qscale", static_cast<double>(picture.quantiser_scale), picture.display_index);
       context.frame_stat("psnr_y", picture.psnr_y, picture.display_index);
+      if (picture.repeated) context.frame_stat("repeated", 1.0, picture.display_index);
       reconstructions->display_indices.push_back(picture.display_index);
       reconstructions->frames.push_back(result.reconstructions[i]);
     }

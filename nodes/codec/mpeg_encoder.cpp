@@ -206,6 +206,12 @@ int f_code_for(int most_negative, int most_positive) {
   return 9;
 }
 
+// How much of a picture is coded: everything the decisions want; DC only for intra and
+// prediction without residual (what a nearly empty VBV still affords); or nothing but the
+// reference again (every macroblock predicted from it at the zero vector with no residual,
+// skipped where the syntax allows), the picture a decoder shows as a repeat of the last.
+enum class CodingEffort { full, minimal, repeat };
+
 }  // namespace
 
 // =======================================================================================
@@ -315,6 +321,7 @@ struct MpegEncoder::Impl {
     std::vector<std::uint8_t> bytes;
     std::shared_ptr<Frame> reconstruction;
     double mean_qscale = 0;
+    bool repeated = false;  // a repeat of the reference (the VBV afforded nothing more)
     EncoderStatistics counts;
   };
 
@@ -333,6 +340,7 @@ struct MpegEncoder::Impl {
 
   bool started = false;
   int first_frame = 0;
+  int gop_origin = 0;  // a display index whose GOP position is 0
   int next_frame = 0;
   int coded_count = 0;
   std::optional<Anchor> previous_anchor;
@@ -385,8 +393,15 @@ struct MpegEncoder::Impl {
   double frame_rate() const { return static_cast<double>(settings.fps_numerator) / settings.fps_denominator; }
   bool cbr() const { return rate_control != nullptr; }
 
+  // Where `display` falls in its GOP. GOPs count from the first frame, or from the anchor that
+  // took the place of an I-picture that did not fit the VBV.
+  int gop_position(int display) const {
+    const int offset = (display - gop_origin) % settings.gop_size;
+    return offset < 0 ? offset + settings.gop_size : offset;
+  }
+
   char display_type(int display) const {
-    const int position = (display - first_frame) % settings.gop_size;
+    const int position = gop_position(display);
     if (position == 0) return 'I';
     if (position % settings.anchor_distance == 0) return 'P';
     return 'B';
@@ -430,7 +445,7 @@ struct MpegEncoder::Impl {
 
   void describe_gop_position(int display, LumaDct& dct) const {
     dct.picture_type = display_type(display);
-    dct.gop_position = (display - first_frame) % settings.gop_size;
+    dct.gop_position = gop_position(display);
     dct.gop_size = settings.gop_size;
     dct.anchor_distance = settings.anchor_distance;
   }
@@ -532,7 +547,7 @@ struct MpegEncoder::Impl {
                   std::shared_ptr<const camera::MotionSource> motion, std::shared_ptr<const QuantiserMap> map) {
     if (!started) {
       // The stream starts wherever the pipeline does; GOPs and schedules count from here.
-      first_frame = next_frame = frame_index;
+      first_frame = next_frame = gop_origin = frame_index;
       started = true;
     }
     if (frame_index != next_frame)
@@ -604,9 +619,10 @@ struct MpegEncoder::Impl {
       job.forward_reference = previous_anchor->reconstruction.get();
       job.forward_field = field_toward(anchor_frame, *previous_anchor);
     }
-    current_gop_first_display = job.starts_gop ? gop_first_display : current_gop_first_display;
-    job.gop_first_display = current_gop_first_display;
+    job.gop_first_display = job.starts_gop ? gop_first_display : current_gop_first_display;
+    // May turn an I-picture that does not fit into a repeat of the previous anchor.
     auto anchor_result = code_picture(job);
+    if (job.starts_gop) current_gop_first_display = job.gop_first_display;
     Anchor next_anchor{anchor_frame.display, anchor_result.reconstruction, anchor_frame.motion};
     emit(job, std::move(anchor_result), result);
 
@@ -615,7 +631,7 @@ struct MpegEncoder::Impl {
       b_job.frame = &b_frame;
       b_job.type = 'B';
       b_job.gop_first_display = current_gop_first_display;
-      b_job.backward_only = settings.closed_gop && starts_gop;
+      b_job.backward_only = settings.closed_gop && job.starts_gop;
       b_job.backward_reference = next_anchor.reconstruction.get();
       b_job.backward_field = field_toward(b_frame, next_anchor);
       if (!b_job.backward_only) {
@@ -638,6 +654,7 @@ struct MpegEncoder::Impl {
     picture.pts = job.frame->display;
     picture.dts = first_frame + coded_count - (settings.anchor_distance > 1 ? 1 : 0);
     picture.quantiser_scale = static_cast<int>(std::lround(coded.mean_qscale));
+    picture.repeated = coded.repeated;
     picture.psnr_y = luma_psnr(*job.frame->source, *coded.reconstruction);
     picture.bytes = std::move(coded.bytes);
     ++coded_count;
@@ -652,25 +669,43 @@ struct MpegEncoder::Impl {
   }
 
   // -------------------------------------------------------------------------------------
-  PictureResult code_picture(const PictureJob& job) {
+  // Under CBR a picture that would underflow the VBV is coded again with less: a coarser
+  // qscale, then DC only / prediction without residual, then as a repeat of its reference (an
+  // I-picture's slot then holds a repeat and the next anchor becomes the I-picture). A stream
+  // never ends for want of bits: when not even a repeat fits (a bit rate below one repeat
+  // per frame, or the very first picture), the smallest picture goes out and the underflow
+  // is counted.
+  PictureResult code_picture(PictureJob& job) {
     if (!cbr()) return code_picture_at(job, settings.qscale, 0xFFFF);
     rate_control->set_bit_rate(bit_rate_for(job.frame->display));
     int quantiser_scale = rate_control->choose_qscale(job.type);
     const double available = rate_control->vbv_fullness();
     const int vbv_delay = static_cast<int>(std::min(65534.0, std::floor(90000.0 * rate_control->vbv_delay_seconds())));
     PictureResult coded = code_picture_at(job, quantiser_scale, vbv_delay);
-    bool minimal = false;
-    while (static_cast<double>(coded.bytes.size()) * 8 > available) {
+    CodingEffort effort = CodingEffort::full;
+    const char slot_type = job.type;
+    auto fits = [&] { return static_cast<double>(coded.bytes.size()) * 8 <= available; };
+    while (!fits()) {
       const int coarser = rate_control->coarser_qscale(quantiser_scale);
       if (coarser != quantiser_scale) {
         quantiser_scale = coarser;
-      } else if (!minimal) {
-        minimal = true;  // last resort: DC only, predicted macroblocks without residual
+      } else if (effort == CodingEffort::full) {
+        effort = CodingEffort::minimal;
+      } else if (effort == CodingEffort::minimal && previous_anchor) {
+        effort = CodingEffort::repeat;
+        if (job.type == 'I') become_repeat_of_previous_anchor(job);
       } else {
-        throw std::runtime_error("MpegEncoder: VBV underflow cannot be avoided at this bit rate");
+        ++statistics.vbv_underflows;
+        break;
       }
       ++statistics.reencoded_pictures;
-      coded = code_picture_at(job, quantiser_scale, vbv_delay, minimal);
+      coded = code_picture_at(job, quantiser_scale, vbv_delay, effort);
+    }
+    if (effort == CodingEffort::repeat) {
+      ++statistics.repeated_pictures;
+      coded.repeated = true;
+      // What the decoder shows is the reference at its qscale: report that, not the ladder's.
+      coded.mean_qscale = last_coded_qscale > 0 ? last_coded_qscale : quantiser_scale;
     }
     const std::int64_t minimum = rate_control->minimum_picture_bits();
     const std::int64_t bits = static_cast<std::int64_t>(coded.bytes.size()) * 8;
@@ -680,12 +715,31 @@ struct MpegEncoder::Impl {
       statistics.stuffing_bytes += stuffing;
     }
     statistics.vbv_fullness_before_removal.push_back(available);
-    rate_control->picture_coded(job.type, static_cast<std::int64_t>(coded.bytes.size()) * 8, coded.mean_qscale);
+    const auto final_bits = static_cast<std::int64_t>(coded.bytes.size()) * 8;
+    if (effort == CodingEffort::repeat) {
+      rate_control->picture_repeated(slot_type, final_bits);
+    } else {
+      rate_control->picture_coded(job.type, final_bits, coded.mean_qscale);
+      last_coded_qscale = coded.mean_qscale;
+    }
     return coded;
+  }
+  double last_coded_qscale = 0;
+
+  // The I-picture that did not fit becomes a P-picture repeating the previous anchor, inside
+  // the current GOP; the GOPs are counted from the next anchor on, which becomes the I-picture.
+  void become_repeat_of_previous_anchor(PictureJob& job) {
+    job.type = 'P';
+    job.starts_gop = false;
+    job.gop_first_display = current_gop_first_display;
+    job.forward_reference = previous_anchor->reconstruction.get();
+    job.forward_field = nullptr;
+    gop_origin = job.frame->display + settings.anchor_distance;
   }
 
   // Declared below: the picture coder proper.
-  PictureResult code_picture_at(const PictureJob& job, int quantiser_scale, int vbv_delay, bool minimal = false);
+  PictureResult code_picture_at(const PictureJob& job, int quantiser_scale, int vbv_delay,
+                                CodingEffort effort = CodingEffort::full);
   void write_sequence_header(BitWriter& out) const;
   void write_gop_header(BitWriter& out, int first_display, bool closed) const;
 };
@@ -1152,7 +1206,7 @@ class PictureCoder {
   PictureCoder(const Context& context, char type, const Frame& source, const LumaDct* source_dct,
                const Frame* forward_reference, const Frame* backward_reference,
                const camera::MotionField* forward_field, const camera::MotionField* backward_field,
-               const std::vector<int>& macroblock_qscale, bool minimal, std::shared_ptr<Frame> reconstruction)
+               const std::vector<int>& macroblock_qscale, CodingEffort effort, std::shared_ptr<Frame> reconstruction)
       : c_(context),
         type_(type),
         source_(source),
@@ -1162,7 +1216,8 @@ class PictureCoder {
         forward_field_(forward_field),
         backward_field_(backward_field),
         macroblock_qscale_(macroblock_qscale),
-        minimal_(minimal),
+        minimal_(effort != CodingEffort::full),
+        repeat_(effort == CodingEffort::repeat),
         reconstruction_(std::move(reconstruction)),
         choices_(static_cast<std::size_t>(context.macroblocks_x) * context.macroblocks_y) {}
 
@@ -1354,6 +1409,10 @@ class PictureCoder {
   MacroblockChoice decide_macroblock(int mb_x, int mb_y) {
     MacroblockChoice choice;
     if (type_ == 'I') return choice;
+    if (repeat_) {
+      choice.mode = forward_reference_ != nullptr ? MacroblockMode::forward : MacroblockMode::backward;
+      return choice;  // zero vectors
+    }
     int best_sad = 1 << 30;
     int forward_sad = 1 << 30, backward_sad = 1 << 30;
     if (forward_reference_ != nullptr) {
@@ -1929,7 +1988,8 @@ class PictureCoder {
   const camera::MotionField* forward_field_;
   const camera::MotionField* backward_field_;
   const std::vector<int>& macroblock_qscale_;
-  bool minimal_;
+  bool minimal_;  // no residual, DC only for intra
+  bool repeat_;   // the zero vector toward the reference everywhere
   std::shared_ptr<Frame> reconstruction_;
   std::vector<MacroblockChoice> choices_;
   MotionVector predictor_[2];  // during decide(): the coder's vector predictors, as they will be
@@ -1943,7 +2003,7 @@ class PictureCoder {
 }  // namespace
 
 MpegEncoder::Impl::PictureResult MpegEncoder::Impl::code_picture_at(const PictureJob& job, int quantiser_scale,
-                                                                   int vbv_delay, bool minimal) {
+                                                                   int vbv_delay, CodingEffort effort) {
   // Per-macroblock quantiser_scale: the map (rescaled under CBR) or the picture's value.
   const std::vector<int> macroblock_qscale = macroblock_scales(job.frame->quantiser_map.get(), quantiser_scale);
 
@@ -1952,7 +2012,7 @@ MpegEncoder::Impl::PictureResult MpegEncoder::Impl::code_picture_at(const Pictur
                                 &non_intra_matrix, &intra_steps, &non_intra_steps,
                                 level->max_horizontal_f_code, level->max_vertical_f_code};
   PictureCoder coder(context, job.type, *job.frame->padded, job.frame->luma_dct.get(), job.forward_reference,
-                     job.backward_reference, job.forward_field, job.backward_field, macroblock_qscale, minimal,
+                     job.backward_reference, job.forward_field, job.backward_field, macroblock_qscale, effort,
                      allocate_frame(frame_pool, coded_width, coded_height));
   coder.decide();
 

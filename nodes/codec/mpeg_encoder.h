@@ -104,6 +104,8 @@ struct EncoderStatistics {
   std::int64_t bidirectional_macroblocks = 0;
   std::int64_t skipped_macroblocks = 0;
   std::int64_t reencoded_pictures = 0;  // CBR pictures re-coded to keep the VBV from underflowing
+  std::int64_t repeated_pictures = 0;   // CBR pictures coded as a repeat of their reference (nothing more fitted)
+  std::int64_t vbv_underflows = 0;      // CBR pictures that did not fit even as a repeat (sent all the same)
   std::int64_t stuffing_bytes = 0;      // CBR stuffing that kept the VBV from overflowing
   std::vector<double> vbv_fullness_before_removal;  // bits, per coded picture (CBR)
   std::vector<std::int64_t> picture_bits;           // per coded picture

@@ -466,6 +466,46 @@ TEST(MpegEncoder, BitrateScheduleIsFollowed) {
   EXPECT_GT(last_q, first_q);
 }
 
+// A bit rate below what even DC-only I-pictures and residual-free P-pictures cost: the
+// encoder repeats pictures (an I-picture's slot included, the I-picture then coming with a
+// later frame) instead of failing, the VBV holds, and every picture still decodes as the
+// encoder reconstructed it.
+TEST(MpegEncoder, StarvedConstantBitrateRepeatsPicturesAndNeverFails) {
+  for (VideoStandard standard : {VideoStandard::mpeg1, VideoStandard::mpeg2}) {
+    EncoderSettings settings = base_settings(256, 192);
+    settings.standard = standard;
+    settings.rate_control = RateControlMode::constant_bitrate;
+    settings.gop_size = 15;
+    settings.anchor_distance = 1;
+    settings.closed_gop = true;
+    // 1 Mbit/s for the first GOP fills the pictures' complexities; then 60 kbit/s, 2,000 bits a
+    // frame, while a 192-macroblock picture with a vector per macroblock costs more.
+    settings.bit_rate = 1000000;
+    settings.vbv_buffer_bits = 40000;
+    for (int frame = 0; frame < 75; ++frame) settings.bitrate_schedule.push_back(frame < 15 ? 1000000 : 60000);
+    SCOPED_TRACE(describe(settings));
+    const int frames = 75;
+    Encoded encoded;
+    ASSERT_NO_THROW(encoded = encode(settings, frames));
+    expect_conformant(settings, encoded, frames);
+    const auto& s = encoded.statistics;
+    EXPECT_GT(s.repeated_pictures, 0);
+    EXPECT_EQ(s.vbv_underflows, 0);
+    for (std::size_t i = 0; i < encoded.pictures.size(); ++i)
+      EXPECT_LE(encoded.pictures[i].bytes.size() * 8.0, s.vbv_fullness_before_removal[i]) << "underflow at " << i;
+    int repeated = 0, postponed_intra = 0, intra = 0;
+    for (const CodedPicture& picture : encoded.pictures) {
+      repeated += picture.repeated;
+      intra += picture.picture_type == 'I';
+      // A repeat in an I-picture's slot of the original GOP pattern.
+      postponed_intra += picture.repeated && picture.display_index % settings.gop_size == 0;
+    }
+    EXPECT_EQ(repeated, s.repeated_pictures);
+    EXPECT_GT(postponed_intra, 0) << "no I-picture had to wait";
+    EXPECT_GE(intra, 2) << "the postponed I-pictures came later";
+  }
+}
+
 TEST(MpegEncoder, LumaDctIsPublishedAtPushWithTheQuantisedVersion) {
   EncoderSettings settings = base_settings(64, 48);
   settings.qscale = 16;

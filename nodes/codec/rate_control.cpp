@@ -79,19 +79,33 @@ int RateController::coarser_qscale(int quantiser_scale) const {
 }
 
 void RateController::picture_coded(char type, std::int64_t bits, double mean_qscale) {
+  const double complexity = static_cast<double>(bits) * mean_qscale;
+  if (type == 'I') complexity_i_ = complexity;
+  if (type == 'P') complexity_p_ = complexity;
+  if (type == 'B') complexity_b_ = complexity;
+  advance_gop(type, bits);
+  remove_from_buffer(bits);
+}
+
+void RateController::picture_repeated(char slot_type, std::int64_t bits) {
+  if (slot_type != 'I') advance_gop(slot_type, bits);
+  remove_from_buffer(bits);
+}
+
+void RateController::advance_gop(char type, std::int64_t bits) {
   if (pictures_in_gop_ == 0) {
     remaining_gop_bits_ = gop_budget();
     const int anchors = (gop_size_ + anchor_distance_ - 1) / anchor_distance_;
     remaining_p_ = anchors - 1;
     remaining_b_ = gop_size_ - anchors;
   }
-  const double complexity = static_cast<double>(bits) * mean_qscale;
-  if (type == 'I') complexity_i_ = complexity;
-  if (type == 'P') { complexity_p_ = complexity; remaining_p_ = std::max(0, remaining_p_ - 1); }
-  if (type == 'B') { complexity_b_ = complexity; remaining_b_ = std::max(0, remaining_b_ - 1); }
+  if (type == 'P') remaining_p_ = std::max(0, remaining_p_ - 1);
+  if (type == 'B') remaining_b_ = std::max(0, remaining_b_ - 1);
   remaining_gop_bits_ -= static_cast<double>(bits);
   pictures_in_gop_ = (pictures_in_gop_ + 1) % gop_size_;
+}
 
+void RateController::remove_from_buffer(std::int64_t bits) {
   // The picture leaves the buffer; one frame period of channel bits arrives before the next.
   fullness_before_removal_ = std::min(buffer_bits_, fullness_before_removal_ - static_cast<double>(bits) + frame_bits());
 }

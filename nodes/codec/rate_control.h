@@ -2,7 +2,8 @@
 // CBR rate control: TM5 step 1 (bit allocation over the GOP from per-type complexities
 // X = bits * qscale) with a VBV model of the decoder's buffer. The model decides the
 // quantiser_scale per picture; the encoder re-codes a picture that would underflow the
-// buffer and stuffs one that would let it overflow, so the VBV is never violated.
+// buffer (coarser, then with less coded, then as a repeat of its reference) and stuffs one
+// that would let it overflow, so the VBV is not violated while a repeated picture fits.
 #include <cstdint>
 
 namespace r2m::codec {
@@ -37,12 +38,19 @@ class RateController {
 
   // Accounts a coded picture (its final size, including stuffing).
   void picture_coded(char picture_type, std::int64_t bits, double mean_qscale);
+  // Accounts a picture coded as a repeat of its reference in the slot of a picture of
+  // `slot_type`: its bits leave the buffer, but it says nothing of the content's complexity
+  // nor of the qscale. An I-picture's slot does not advance the GOP: the I-picture comes with
+  // the next anchor instead.
+  void picture_repeated(char slot_type, std::int64_t bits);
   double vbv_delay_seconds() const;
 
  private:
   double frame_bits() const { return bit_rate_ / frame_rate_; }
   int snap(double quantiser_scale) const;
   double gop_budget() const;
+  void advance_gop(char picture_type, std::int64_t bits);
+  void remove_from_buffer(std::int64_t bits);
 
   double frame_rate_;
   std::int64_t bit_rate_;
