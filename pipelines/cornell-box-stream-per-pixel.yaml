@@ -38,7 +38,7 @@ nodes:
   threshold: {type: dct_threshold, strategy: motion_compensated, gamma: 2.2, blend: 0.5}
   frame:     {type: tonemap, exposure: 1.0, gamma: 2.2}
   rate:      {type: stream_bitrate, bitrate: 2e6, min_bitrate: 5e4}
-  encode:    {type: mpeg_encode, standard: mpeg1, bitrate: 2e6, vbv_buffer: 1e6, gop: {n: 15, m: 1, closed: true}}
+  encode:    {type: mpeg_encode, standard: mpeg1, bitrate: 2e6, vbv_buffer: 1e6, qscale_step: 2, gop: {n: 15, m: 1, closed: true}}
   out:       {type: stream_sink, channel: unwired, max_in_flight: 3}
 edges:
   - scene -> accel

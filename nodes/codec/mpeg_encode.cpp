@@ -17,6 +17,7 @@
 // | intra_dc_precision  | integer | 8       | 8..10          | intra DC precision in bits (MPEG-2; MPEG-1: 8)        |
 // | bitrate             | real    | 0       | 0..8e7         | CBR target in bit/s, schedulable; 0: constant qscale  |
 // | vbv_buffer          | real    | 0       | 0..1e8         | CBR VBV buffer bits; 0: one second, level-capped      |
+// | qscale_step         | integer | 0       | 0..31          | CBR: most quantiser_scale_code change per picture (0: any) |
 // | gop.n               | integer | 12      | 1..1000        | pictures from one I-picture to the next               |
 // | gop.m               | integer | 3       | 1..17          | anchor distance; M - 1 B-pictures between anchors     |
 // | gop.closed          | boolean | false   |                | closed GOPs (leading B-pictures predict backward only)|
@@ -110,6 +111,7 @@ EncoderSettings settings_from(const graph::NodeSetup& setup) {
   settings.motion_candidates = static_cast<int>(p.integer("motion.candidates"));
   settings.half_pel_refinement = p.boolean("motion.refine");
   settings.vbv_buffer_bits = std::llround(p.real("vbv_buffer"));
+  settings.max_qscale_step = static_cast<int>(p.integer("qscale_step"));
   // A scheduled bitrate becomes the per-frame trace; CBR whenever it is ever positive. Only a
   // schedule is expanded per frame: a live run (r2m serve) has 2^30 frames.
   std::int64_t peak = 0;
@@ -239,6 +241,10 @@ const graph::NodeDescriptor& mpeg_encode_descriptor() {
                       .schedulable = true},
                      {.name = "vbv_buffer", .kind = graph::ParamKind::real, .default_value = "0", .min = 0, .max = 1e8,
                       .doc = "CBR VBV buffer in bits; 0: one second of stream, capped by the level"},
+                     {.name = "qscale_step", .kind = graph::ParamKind::integer, .default_value = "0", .min = 0,
+                      .max = 31,
+                      .doc = "CBR: the most quantiser_scale_code may change from one picture to the next, unless the VBV "
+                             "forces a coarser one (0: no limit)"},
                      {.name = "gop.n", .kind = graph::ParamKind::integer, .default_value = "12", .min = 1, .max = 1000,
                       .doc = "pictures from one I-picture to the next"},
                      {.name = "gop.m", .kind = graph::ParamKind::integer, .default_value = "3", .min = 1, .max = 17,

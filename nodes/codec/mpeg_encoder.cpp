@@ -255,6 +255,8 @@ std::vector<std::string> EncoderSettings::validate() const {
   if (motion_candidates < 1 || motion_candidates > 7)
     errors.push_back("motion_candidates must be 1..7, got " + std::to_string(motion_candidates));
   if (min_qscale > max_qscale) errors.push_back("min_qscale exceeds max_qscale");
+  if (max_qscale_step < 0 || max_qscale_step > 31)
+    errors.push_back("max_qscale_step must be 0..31 quantiser_scale codes, got " + std::to_string(max_qscale_step));
   if (bit_rate < 0) errors.push_back("bit_rate must not be negative");
   for (std::int64_t rate : bitrate_schedule)
     if (rate <= 0) {
@@ -386,6 +388,7 @@ struct MpegEncoder::Impl {
       setup.nonlinear_qscale = nonlinear;
       setup.min_qscale = settings.min_qscale;
       setup.max_qscale = settings.max_qscale;
+      setup.max_qscale_step = settings.max_qscale_step;
       rate_control = std::make_unique<RateController>(setup);
     }
   }

@@ -506,6 +506,29 @@ TEST(MpegEncoder, StarvedConstantBitrateRepeatsPicturesAndNeverFails) {
   }
 }
 
+// Under a live target that drops tenfold the qscale walks to its new level a step at a time.
+TEST(MpegEncoder, QscaleStepLimitsHowFastTheQuantiserMoves) {
+  EncoderSettings settings = base_settings(256, 192);
+  settings.standard = VideoStandard::mpeg1;
+  settings.rate_control = RateControlMode::constant_bitrate;
+  settings.gop_size = 15;
+  settings.anchor_distance = 1;
+  settings.bit_rate = 2000000;
+  settings.vbv_buffer_bits = 1000000;
+  settings.max_qscale_step = 2;
+  for (int frame = 0; frame < 90; ++frame) settings.bitrate_schedule.push_back(frame < 30 ? 2000000 : 200000);
+  const Encoded encoded = encode(settings, 90);
+  expect_conformant(settings, encoded, 90);
+  EXPECT_EQ(encoded.statistics.reencoded_pictures, 0);
+  int largest_step = 0;
+  for (std::size_t i = 1; i < encoded.pictures.size(); ++i)
+    largest_step = std::max(largest_step, std::abs(encoded.pictures[i].quantiser_scale - encoded.pictures[i - 1].quantiser_scale));
+  EXPECT_LE(largest_step, 4) << "quantiser_scale 2 per code, 2 codes a picture";
+  double last_gop = 0;
+  for (std::size_t i = encoded.pictures.size() - 15; i < encoded.pictures.size(); ++i) last_gop += encoded.pictures[i].quantiser_scale / 15.0;
+  EXPECT_GE(last_gop, 3.0 * encoded.pictures[29].quantiser_scale) << "the qscale did follow";
+}
+
 TEST(MpegEncoder, LumaDctIsPublishedAtPushWithTheQuantisedVersion) {
   EncoderSettings settings = base_settings(64, 48);
   settings.qscale = 16;

@@ -22,6 +22,7 @@ RateController::RateController(const RateControlSetup& s)
       nonlinear_(s.nonlinear_qscale),
       min_qscale_(s.min_qscale),
       max_qscale_(s.max_qscale),
+      max_qscale_step_(s.max_qscale_step),
       // TM5's initial complexities (its Q is the 1..31 code, ours the quantiser_scale).
       complexity_i_(2.0 * 160.0 * s.bit_rate / 115.0),
       complexity_p_(2.0 * 60.0 * s.bit_rate / 115.0),
@@ -64,7 +65,15 @@ int RateController::choose_qscale(char type) const {
   target *= std::clamp(1.0 + 0.5 * (level - 0.5), 0.75, 1.25);
   target = std::min(target, 0.5 * fullness_before_removal_);
   const double complexity = type == 'I' ? complexity_i_ : type == 'P' ? complexity_p_ : complexity_b_;
-  return snap(complexity / std::max(target, 1.0));
+  return slew_limited(snap(complexity / std::max(target, 1.0)));
+}
+
+int RateController::slew_limited(int quantiser_scale) const {
+  if (max_qscale_step_ <= 0 || last_code_ == 0) return quantiser_scale;
+  const int code = nearest_quantiser_scale_code(quantiser_scale, nonlinear_);
+  const int limited = std::clamp(code, std::max(1, last_code_ - max_qscale_step_), std::min(31, last_code_ + max_qscale_step_));
+  if (limited == code) return quantiser_scale;
+  return snap(quantiser_scale_from_code(limited, nonlinear_));
 }
 
 std::int64_t RateController::minimum_picture_bits() const {
@@ -79,10 +88,16 @@ int RateController::coarser_qscale(int quantiser_scale) const {
 }
 
 void RateController::picture_coded(char type, std::int64_t bits, double mean_qscale) {
-  const double complexity = static_cast<double>(bits) * mean_qscale;
-  if (type == 'I') complexity_i_ = complexity;
-  if (type == 'P') complexity_p_ = complexity;
-  if (type == 'B') complexity_b_ = complexity;
+  const double measured = static_cast<double>(bits) * mean_qscale;
+  double& complexity = type == 'I' ? complexity_i_ : type == 'P' ? complexity_p_ : complexity_b_;
+  bool& seen = type == 'I' ? seen_i_ : type == 'P' ? seen_p_ : seen_b_;
+  // TM5 takes each picture's complexity as the next one's. Where bits fall steeply with the
+  // qscale (few coefficients left), one picture coded finer than needed makes the next
+  // coarser and back, a two-picture cycle that a step limit only slows; with the step limit
+  // (a live stream) the complexity is the geometric mean of the old and the new instead.
+  complexity = max_qscale_step_ > 0 && seen ? std::sqrt(complexity * std::max(measured, 1.0)) : measured;
+  seen = true;
+  last_code_ = nearest_quantiser_scale_code(mean_qscale, nonlinear_);
   advance_gop(type, bits);
   remove_from_buffer(bits);
 }

@@ -17,6 +17,10 @@ struct RateControlSetup {
   bool nonlinear_qscale = false;
   int min_qscale = 1;
   int max_qscale = 112;
+  // The most quantiser_scale_code may move from one coded picture to the next (0: no limit).
+  // A live stream whose target follows the network needs it: TM5 alone answers a target that
+  // halves with a qscale that doubles at once, visible as quality pumping.
+  int max_qscale_step = 0;
 };
 
 class RateController {
@@ -26,8 +30,9 @@ class RateController {
   void set_bit_rate(std::int64_t bits_per_second);
   std::int64_t bit_rate() const { return bit_rate_; }
 
-  // quantiser_scale for the next coded picture (of type 'I', 'P' or 'B'); no side effects,
-  // so it also serves as the prediction published with each frame's DCT.
+  // quantiser_scale for the next coded picture (of type 'I', 'P' or 'B'), within
+  // max_qscale_step of the last coded picture's; no side effects, so it also serves as the
+  // prediction published with each frame's DCT.
   int choose_qscale(char picture_type) const;
   // Bits the next picture may have at most (the VBV fullness at its removal).
   double vbv_fullness() const { return fullness_before_removal_; }
@@ -48,6 +53,7 @@ class RateController {
  private:
   double frame_bits() const { return bit_rate_ / frame_rate_; }
   int snap(double quantiser_scale) const;
+  int slew_limited(int quantiser_scale) const;
   double gop_budget() const;
   void advance_gop(char picture_type, std::int64_t bits);
   void remove_from_buffer(std::int64_t bits);
@@ -60,8 +66,11 @@ class RateController {
   bool nonlinear_;
   int min_qscale_;
   int max_qscale_;
+  int max_qscale_step_;
+  int last_code_ = 0;  // quantiser_scale_code of the last coded picture (0: none yet)
 
   double complexity_i_, complexity_p_, complexity_b_;
+  bool seen_i_ = false, seen_p_ = false, seen_b_ = false;  // a picture of the type was coded
   double remaining_gop_bits_ = 0;
   int remaining_p_ = 0, remaining_b_ = 0;
   int pictures_in_gop_ = 0;
