@@ -8,6 +8,10 @@
 // undecoded, showing whatever its frame buffer held before (measured: whole right-edge
 // macroblocks off by ~100 code values at qscale 16). The slice has ended only if those bits are
 // the zero padding too. Byte-aligned callers (the TS demuxer) see no change.
+//
+// Our encoder no longer writes such slices (it puts MPEG-1 macroblock stuffing before a short
+// last macroblock; tests/serve/jsmpeg_interop.mjs decodes its streams with JSMpeg as shipped).
+// The correction stays as a defence, for streams from elsewhere and for older servers.
 (function (JSMpeg) {
   'use strict';
   JSMpeg.BitBuffer.prototype.nextBytesAreStartCode = function () {

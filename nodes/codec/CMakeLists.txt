@@ -13,6 +13,7 @@ target_link_libraries(r2m_codec PUBLIC r2m_deps r2m_graph)
 target_link_libraries(r2m_codec PRIVATE r2m_perceptual)
 
 r2m_test(r2m_codec_vlc_tables_test SOURCES vlc_tables_test.cpp LIBS r2m_codec)
+r2m_test(r2m_codec_bit_writer_test SOURCES bit_writer_test.cpp LIBS r2m_codec)
 r2m_test(r2m_codec_dct_test SOURCES dct_test.cpp LIBS r2m_codec)
 r2m_test(r2m_codec_quantiser_test SOURCES quantiser_test.cpp LIBS r2m_codec)
 r2m_test(r2m_codec_motion_compensation_test SOURCES motion_compensation_test.cpp LIBS r2m_codec)

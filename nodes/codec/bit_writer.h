@@ -35,6 +35,21 @@ class BitWriter {
     for (std::int64_t i = 0; i < count; ++i) put(0, 8);
   }
 
+  // Removes the last `length` bits written (0..24) and returns them, to be written again after
+  // something that must come first (MPEG-1 macroblock stuffing before a macroblock).
+  std::uint32_t take_last_bits(int length) {
+    while (pending_bits_ < length) {
+      accumulator_ |= static_cast<std::uint64_t>(bytes_.back()) << pending_bits_;
+      bytes_.pop_back();
+      pending_bits_ += 8;
+    }
+    const auto bits = static_cast<std::uint32_t>(accumulator_ & ((std::uint64_t{1} << length) - 1));
+    accumulator_ >>= length;
+    pending_bits_ -= length;
+    drain_bytes();
+    return bits;
+  }
+
   // Room for `bytes` more without reallocating (a slice's or a picture's expected size).
   void reserve_additional(std::size_t bytes) { bytes_.reserve(bytes_.size() + bytes); }
 

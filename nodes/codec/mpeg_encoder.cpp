@@ -1826,6 +1826,7 @@ class PictureCoder {
         continue;
       }
 
+      const std::int64_t macroblock_begin = out.bits_written();
       // macroblock_address_increment (with escapes past 33).
       int increment = mb_x - previous_coded_x;
       while (increment > 33) {
@@ -1870,6 +1871,7 @@ class PictureCoder {
         dc_predictor[0] = dc_predictor[1] = dc_predictor[2] = dc_reset;
         if (type_ == 'P' && !flags.motion_forward) predictor[0] = MotionVector{};
       }
+      if (c_.mpeg1 && mb_x == c_.macroblocks_x - 1) keep_last_macroblock_visible(out, macroblock_begin);
       if (intra || pattern != 0) {
         slice.qscale_sum += quantiser_scale;
         ++slice.qscale_count;
@@ -1877,6 +1879,21 @@ class PictureCoder {
       previous = choice;
       have_previous = true;
     }
+  }
+
+  // A slice's last macroblock that starts inside a byte and ends in it (a predicted one with no
+  // residual takes 6 or 7 bits) is followed by nothing but the zero bits that align the next
+  // start code. JSMpeg, the decoder browsers get from r2m serve, tests for the end of a slice at
+  // the next whole byte: there it finds the start code and drops that macroblock, leaving
+  // whatever its buffer held (wrong until the next I-picture). MPEG-1's macroblock stuffing
+  // before it (11 bits, which every decoder skips) makes the macroblock reach the next byte.
+  void keep_last_macroblock_visible(BitWriter& out, std::int64_t begin) {
+    const int offset = static_cast<int>(begin & 7);
+    const int length = static_cast<int>(out.bits_written() - begin);
+    if (offset == 0 || offset + length > 8) return;
+    const std::uint32_t macroblock = out.take_last_bits(length);
+    put(out, kMacroblockStuffing);
+    out.put(macroblock, length);
   }
 
   QuantiserSetup make_setup(int quantiser_scale) const {

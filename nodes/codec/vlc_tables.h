@@ -14,6 +14,8 @@ struct VlcCode {
 // Table B.1. increment 1..33; larger increments are preceded by macroblock_escape.
 VlcCode macroblock_address_increment_code(int increment);
 inline constexpr VlcCode kMacroblockEscape{0b00000001000, 11};
+// MPEG-1 only (11172-2 2.4.2.7); MPEG-2 dropped it.
+inline constexpr VlcCode kMacroblockStuffing{0b00000001111, 11};
 
 // Tables B.2-B.4: macroblock_type for I, P and B pictures, from its flags. Returns a zero
 // length for combinations that the picture type does not allow.

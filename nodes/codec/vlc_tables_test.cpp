@@ -88,7 +88,9 @@ TEST(VlcTables, MacroblockAddressIncrementIsPrefixFree) {
   std::vector<std::string> codes;
   for (int increment = 1; increment <= 33; ++increment) codes.push_back(bits_of(macroblock_address_increment_code(increment)));
   codes.push_back(bits_of(kMacroblockEscape));
+  codes.push_back(bits_of(kMacroblockStuffing));
   expect_prefix_free(codes, "B.1");
+  EXPECT_EQ(bits_of(kMacroblockStuffing), "00000001111");
   EXPECT_EQ(codes[0], "1");
   EXPECT_EQ(codes[32], "00000011000");
   EXPECT_EQ(macroblock_address_increment_code(34).length, 0);

@@ -18,14 +18,13 @@ if(R2M_NODE_EXECUTABLE AND R2M_SERVE_BROWSER_TEST)
   set_tests_properties(serve_sessions_test PROPERTIES TIMEOUT 180 RUN_SERIAL TRUE)
 endif()
 
-# JSMpeg's drift from our encoder's reconstruction (JSMpeg in Node, no browser needed).
-if(R2M_SERVE_BROWSER_TEST)
-  add_executable(serve_drift_fixture drift_fixture.cpp)
-  target_link_libraries(serve_drift_fixture PRIVATE r2m_codec r2m_sink)
-  if(R2M_NODE_EXECUTABLE)
-    add_test(NAME serve_jsmpeg_drift_test
-             COMMAND ${R2M_NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/jsmpeg_drift.mjs
-                     $<TARGET_FILE:serve_drift_fixture> ${CMAKE_SOURCE_DIR}/web ${CMAKE_CURRENT_BINARY_DIR}/drift)
-    set_tests_properties(serve_jsmpeg_drift_test PROPERTIES TIMEOUT 120)
-  endif()
+# Our MPEG-1 streams in JSMpeg as shipped (no page corrections) against FFmpeg, in Node: no
+# browser needed, about 10 s, so in the default suite.
+add_executable(serve_stream_fixture stream_fixture.cpp)
+target_link_libraries(serve_stream_fixture PRIVATE r2m_codec r2m_sink)
+if(R2M_NODE_EXECUTABLE)
+  add_test(NAME serve_jsmpeg_interop_test
+           COMMAND ${R2M_NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/jsmpeg_interop.mjs
+                   $<TARGET_FILE:serve_stream_fixture> ${CMAKE_SOURCE_DIR}/web ${CMAKE_CURRENT_BINARY_DIR}/interop)
+  set_tests_properties(serve_jsmpeg_interop_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
 endif()
