@@ -39,7 +39,7 @@ nodes:
   frame:     {type: tonemap, exposure: 1.0, gamma: 2.2}
   rate:      {type: stream_bitrate, bitrate: 2e6, min_bitrate: 5e4}
   encode:    {type: mpeg_encode, standard: mpeg1, bitrate: 2e6, vbv_buffer: 1e6, qscale_step: 2, gop: {n: 15, m: 1, closed: true}}
-  out:       {type: stream_sink, channel: unwired, max_in_flight: 3}
+  out:       {type: stream_sink, channel: unwired, max_in_flight: 6}
 edges:
   - scene -> accel
   - accel -> eye, direct, photons, indirect

@@ -11,7 +11,7 @@
 # smaller cuts save little time (at 128x128, qscale 2 -> 11: shadow rays -33 %, node time
 # about -5 %; record placement and interpolation dominate); cornell-box-stream-per-pixel
 # shows the saving where lightcuts are the cost. stream_sink paces frames by the client's
-# acknowledgements.
+# acknowledgements, within the frames and bits in flight the server allows (at most 6 frames).
 # qscale_step 2: the qscale moves by at most two codes a picture as the target follows the
 # network, so the quality does not pump.
 # `frames` is ignored: a session runs until its client leaves. The channel and feed names
@@ -35,7 +35,7 @@ nodes:
   frame:     {type: tonemap, exposure: 1.0, gamma: 2.2}
   rate:      {type: stream_bitrate, bitrate: 2e6, min_bitrate: 5e4}
   encode:    {type: mpeg_encode, standard: mpeg1, bitrate: 2e6, vbv_buffer: 1e6, qscale_step: 2, gop: {n: 15, m: 1, closed: true}}
-  out:       {type: stream_sink, channel: unwired, max_in_flight: 3}
+  out:       {type: stream_sink, channel: unwired, max_in_flight: 6}
 edges:
   - scene -> accel
   - accel -> eye, direct, photons, indirect

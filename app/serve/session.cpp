@@ -23,11 +23,8 @@ namespace {
 using Clock = std::chrono::steady_clock;
 constexpr int kLiveLastFrame = 1 << 30;  // "unbounded": 414 days at 30 frames/s
 constexpr double kMinimumTarget = 5e4, kMaximumTarget = 1.2e7;
-// A frame unacknowledged for longer than this means the client is the bottleneck even when
-// fewer than max_in_flight frames are out (a large I-picture on a slow link).
-constexpr double kBacklogSeconds = 0.5;
 constexpr int kFinestQscale = 2;  // MPEG-1's quantiser_scale code 1
-constexpr auto kDeliveryWindow = std::chrono::seconds(2);
+constexpr std::size_t kCameraMovesKept = 256;
 
 double milliseconds(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
 
@@ -172,7 +169,13 @@ Session::Session(int id, const SessionSettings& settings, Sender send)
     throw;
   }
   if (settings.display_gamma > 0) display_gamma_ = settings.display_gamma;
-  last_adaptation_ = tokens_at_ = Clock::now();
+  LinkSettings link;
+  link.initial_rate = bitrate_target_;
+  link.min_rate = kMinimumTarget;
+  link.max_rate = kMaximumTarget;
+  link.max_frames_in_flight = max_in_flight_;
+  link_ = std::make_unique<LinkEstimator>(link);
+  tokens_at_ = Clock::now();
   message_tokens_ = settings_.max_messages_per_second;
   send_(nlohmann::json{{"type", "hello"},
                        {"session", id_},
@@ -226,31 +229,40 @@ void Session::on_frame(std::vector<std::uint8_t> transport_stream, const sink::S
   nlohmann::json stats;
   {
     std::lock_guard lock(mutex_);
-    unacknowledged_.push_back({report.frame, report.bits, now});
+    link_->sent(report.frame, report.bits, now);
     last_qscale_ = report.qscale;
-    // deliver() counted this frame before handing it here: a full sink means the client holds
-    // the pipeline back.
-    const bool backlog = now - unacknowledged_.front().at > std::chrono::duration<double>(kBacklogSeconds);
-    if (channel_->frames_in_flight() >= max_in_flight_ || backlog) ++congested_frames_;
-    ++frames_since_adaptation_;
-    // The first frame (scene, BVH and photons set up) is no measure of the frame rate.
-    if (last_frame_at_ == Clock::time_point{}) last_adaptation_ = now;
-    const double frame_ms = last_frame_at_ == Clock::time_point{} ? 0.0 : milliseconds(now - last_frame_at_);
+    // How long a frame takes the pipeline when it need not wait for room: the renderer's own
+    // pace. The first frame (scene, BVH and photons set up) is no measure of it.
+    const double waited = channel_->waited_seconds();
+    double frame_ms = 0;
+    if (last_frame_at_ != Clock::time_point{}) {
+      const double interval = std::chrono::duration<double>(now - last_frame_at_).count();
+      frame_ms = 1000.0 * interval;
+      const double busy = std::max(interval - (waited - waited_at_last_frame_), 1e-3);
+      busy_frame_seconds_ = busy_frame_seconds_ > 0 ? 0.9 * busy_frame_seconds_ + 0.1 * busy : busy;
+    }
     last_frame_at_ = now;
-    adapt_bitrate(now);
+    waited_at_last_frame_ = waited;
+    adapt(now);
+    const auto fixed = feed_->fixed_at(report.frame);
     stats = {{"type", "stats"},
              {"frame", report.frame},
              {"picture", std::string(1, report.picture_type)},
              {"qscale", report.qscale},
              {"bits", report.bits},
+             {"repeated", report.repeated},
              {"bitrate_target", report.bitrate_target},
              {"session_target", bitrate_target_},
+             {"send_bps", link_->send_rate()},
+             {"link_bps", link_->link_rate()},
+             {"queue_ms", 1000.0 * link_->queue_delay()},
              {"frame_ms", frame_ms},
              {"latency_ms", latency_ms_},
-             {"delivery_bps", delivery_bits_per_second_},
-             {"in_flight", channel_->frames_in_flight()},
-             {"fps", frame_rate_},
-             {"client_bound", client_bound_},
+             {"delivery_bps", link_->delivery_rate()},
+             {"in_flight", link_->frames_in_flight()},
+             {"fps", busy_frame_seconds_ > 0 ? std::min(pipeline_.info.fps, 1.0 / busy_frame_seconds_) : 0.0},
+             {"client_bound", link_->congested()},
+             {"camera_seq", fixed ? camera_sequence_at(*fixed) : 0},
              {"display_gamma", display_gamma_}};
     if (lightcut) {
       stats["lightcut_ms"] = lightcut->ms;
@@ -262,78 +274,47 @@ void Session::on_frame(std::vector<std::uint8_t> transport_stream, const sink::S
   send_(stats.dump(), false);
 }
 
-void Session::on_ack(int frame) {
+bool Session::on_ack(int frame) {
   const Clock::time_point now = Clock::now();
-  int acknowledged = 0;
+  int frames = 0;
+  std::int64_t bits = 0;
   {
     std::lock_guard lock(mutex_);
-    // An acknowledgement covers every earlier frame too (the page may drop one it could not
-    // decode); one for a frame never sent, or sent and acknowledged already, frees nothing.
-    while (!unacknowledged_.empty() && unacknowledged_.front().frame <= frame) {
-      const Sent& sent = unacknowledged_.front();
-      acked_bits_.emplace_back(now, sent.bits);
-      if (sent.frame == frame) {
-        // End to end: from the frame's start (its camera fixed) to the page showing it.
-        const auto started = feed_->fixed_at(frame);
-        latency_ms_ = milliseconds(now - started.value_or(sent.at));
-      }
-      unacknowledged_.pop_front();
-      ++acknowledged;
+    const int frames_before = link_->frames_in_flight();
+    const std::int64_t bits_before = link_->bits_in_flight();
+    switch (link_->acknowledged(frame, now)) {
+      case LinkEstimator::Ack::refused: return false;
+      case LinkEstimator::Ack::duplicate: return true;
+      case LinkEstimator::Ack::released: break;
     }
-    if (acknowledged && first_ack_at_ == Clock::time_point{}) first_ack_at_ = now;
-    update_delivery_rate(now);
+    frames = frames_before - link_->frames_in_flight();
+    bits = bits_before - link_->bits_in_flight();
+    // End to end: from the frame's start (its camera fixed) to the page showing it.
+    if (const auto started = feed_->fixed_at(frame)) latency_ms_ = milliseconds(now - *started);
   }
-  if (acknowledged) channel_->acknowledge(acknowledged);
+  channel_->acknowledge(frames, bits);
+  return true;
 }
 
-void Session::update_delivery_rate(Clock::time_point now) {
-  while (!acked_bits_.empty() && now - acked_bits_.front().first > kDeliveryWindow) acked_bits_.pop_front();
-  std::int64_t bits = 0;
-  for (const auto& [at, b] : acked_bits_) bits += b;
-  delivery_bits_per_second_ = 0;
-  if (first_ack_at_ != Clock::time_point{}) {
-    // A young session has acknowledged for less than the window.
-    const double window = std::clamp(std::chrono::duration<double>(now - first_ack_at_).count(), 0.25,
-                                     std::chrono::duration<double>(kDeliveryWindow).count());
-    delivery_bits_per_second_ = static_cast<double>(bits) / window;
-  }
-}
-
-void Session::adapt_bitrate(Clock::time_point now) {
-  // Half a second and four frames between looks; a slow link's frames may take longer, so two
-  // seconds and any frame do too.
-  const auto since = now - last_adaptation_;
-  if (since < std::chrono::milliseconds(500) || frames_since_adaptation_ < (since < std::chrono::seconds(2) ? 4 : 1))
-    return;
-  const double interval = std::chrono::duration<double>(since).count();
-  update_delivery_rate(now);
-  const double waited_total = channel_->waited_seconds();
-  const double waited = waited_total - waited_seconds_;
-  waited_seconds_ = waited_total;
+void Session::adapt(Clock::time_point now) {
+  // At the finest quantiser more bits would only be stuffing.
+  link_->update(now, channel_->waited_seconds(), last_qscale_ > kFinestQscale);
+  // The encoder spends target / fps bits a frame; at the renderer's own frame rate that is
+  // the send rate only when scaled by fps over that rate.
   const double nominal = pipeline_.info.fps;
-  const double frame_rate = std::min(nominal, frames_since_adaptation_ / interval);
-  const bool client_bound = congested_frames_ * 2 >= frames_since_adaptation_ || waited > 0.25 * interval;
-  if (client_bound) {
-    // The encoder spends target / fps bits a frame. At the frame rate the renderer reaches when
-    // the client keeps up (until that is known: the rate now, which the link holds down) the
-    // delivery rate affords delivery / rate bits a frame. Never less than a 30 % cut, so that
-    // a stale or optimistic rate still converges.
-    const double rate = free_frame_rate_ > 0 ? free_frame_rate_ : frame_rate;
-    double target = 0.7 * bitrate_target_;
-    if (delivery_bits_per_second_ > 0) target = std::min(target, 0.85 * delivery_bits_per_second_ * nominal / rate);
-    bitrate_target_ = target;
-  } else {
-    free_frame_rate_ = free_frame_rate_ > 0 ? 0.7 * free_frame_rate_ + 0.3 * frame_rate : frame_rate;
-    // At the finest quantiser more bits would only be stuffing.
-    // A client that had nothing waiting all along leaves headroom: step faster.
-    if (last_qscale_ > kFinestQscale) bitrate_target_ *= congested_frames_ == 0 && waited == 0 ? 1.3 : 1.15;
-  }
-  bitrate_target_ = std::clamp(bitrate_target_, kMinimumTarget, kMaximumTarget);
+  const double renderer_fps = busy_frame_seconds_ > 0 ? std::min(nominal, 1.0 / busy_frame_seconds_) : nominal;
+  bitrate_target_ = std::clamp(link_->send_rate() * nominal / renderer_fps, kMinimumTarget, kMaximumTarget);
   channel_->set_bitrate_target(bitrate_target_);
-  frame_rate_ = frame_rate;
-  client_bound_ = client_bound;
-  congested_frames_ = frames_since_adaptation_ = 0;
-  last_adaptation_ = now;
+  channel_->set_in_flight_limits(link_->max_frames_in_flight(), link_->in_flight_budget());
+}
+
+int Session::camera_sequence_at(Clock::time_point fixed) const {
+  int sequence = 0;
+  for (const auto& [at, seq] : camera_moves_) {
+    if (at > fixed) break;
+    sequence = seq;
+  }
+  return sequence;
 }
 
 bool Session::within_rate_limit() {
@@ -373,7 +354,19 @@ bool Session::handle_message(std::string_view text) {
   if (*type == "ack") {
     const auto frame = number("frame", -1, kLiveLastFrame);
     if (!frame || *frame < 0) return reject("ack without a frame");
-    on_ack(static_cast<int>(*frame));
+    if (!on_ack(static_cast<int>(*frame))) {
+      // An acknowledgement of a frame not sent would lift the client's own pacing limit (and
+      // skew the link estimate): refused, and the client told, as often as the log hears it.
+      const std::int64_t count = ++refused_acks_;
+      if ((count & (count - 1)) == 0)
+        send_(nlohmann::json{{"type", "error"},
+                             {"fatal", false},
+                             {"message", fmt::format("refused an acknowledgement of frame {}, which was not sent",
+                                                     static_cast<std::int64_t>(*frame))}}
+                  .dump(),
+              false);
+      return reject("ack of a frame not sent");
+    }
     return true;
   }
   if (*type == "camera") {
@@ -393,6 +386,12 @@ bool Session::handle_message(std::string_view text) {
       return reject("unknown camera op");
     }
     feed_->steer(control_->camera());
+    // Timed once the feed has it: a frame fixed after this instant surely includes the move.
+    const Clock::time_point steered = Clock::now();
+    if (const auto seq = number("seq", 0, kLiveLastFrame); seq && *seq > 0) {
+      camera_moves_.emplace_back(steered, static_cast<int>(*seq));
+      if (camera_moves_.size() > kCameraMovesKept) camera_moves_.pop_front();
+    }
     return true;
   }
   if (*type == "display") {

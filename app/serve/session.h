@@ -12,30 +12,31 @@
 //   every mpeg_encode   bitrate, vbv_buffer scaled by the served pixels over the pipeline's
 // so nothing in the pipeline knows about sockets.
 //
-// Bandwidth adaptation (adapt_bitrate): the page acknowledges each frame it has decoded and
-// shown; acknowledged bits per second over the last two seconds is the delivery rate. Every
-// half second and 4 frames (or 2 seconds and 1 frame) the session looks back: the client was
-// the bottleneck when the sink had its maximum of frames in flight for half of the frames, or
-// an unacknowledged frame waited longer than half a second (a large I-picture on a slow link),
-// or the pipeline spent a quarter of the time waiting for room. Then the target drops to 85 %
-// of the delivery rate, expressed at the frame rate the session reaches while its client keeps
-// up (the encoder budgets target / fps bits a frame, and a renderer slower than `fps` sends
-// correspondingly fewer bits a second), and by at least 30 %. Otherwise it probes upward by
-// 15 % (30 % when no frame waited at all), unless the encoder already codes at its finest
-// qscale. stream_bitrate hands the target to mpeg_encode, whose rate control then picks a
-// coarser qscale, which the perceptual model turns into larger thresholds and smaller cuts.
+// Bandwidth adaptation: the page acknowledges each frame it has decoded and shown; the
+// session's LinkEstimator (link_estimator.h) turns the acknowledgements into a delivery rate
+// and a queueing delay, chooses the rate to send at (near the link's when the link is the
+// bottleneck) and the frames and bits that may be in flight, which the stream channel
+// enforces (frames beyond them are not rendered). The encoder spends target / fps bits a frame;
+// a renderer slower than `fps` sends correspondingly fewer a second, so the target handed to
+// stream_bitrate is the send rate scaled by fps over the frame rate the renderer reaches by
+// itself (its time not spent waiting for room). mpeg_encode's rate control then picks the
+// qscale, within its qscale_step of the last picture's, and the perceptual model turns a
+// coarser qscale into larger thresholds and smaller cuts.
 //
 // The session times its lightcut nodes (cached_indirect, lightcut_constant) by wrapping them
 // (TimedNode in session.cpp) and reads the mean threshold they were given, for the page.
 //
 // Client messages (JSON text, at most ServerLimits::max_message_bytes):
-//   {"type":"camera","op":"orbit"|"look","yaw":rad,"pitch":rad}
-//   {"type":"camera","op":"walk","forward":f,"right":r,"up":u}     (fractions of the scene size)
-//   {"type":"ack","frame":N}                                       (frame N decoded and shown)
+//   {"type":"camera","op":"orbit"|"look","yaw":rad,"pitch":rad,"seq":n}
+//   {"type":"camera","op":"walk","forward":f,"right":r,"up":u,"seq":n}  (fractions of the scene size)
+//       seq (optional) numbers the page's camera moves; each frame's stats carry the last one
+//       its camera includes (camera_seq), so the page can time a key press to the screen
+//   {"type":"ack","frame":N}   (frame N decoded and shown; one for a frame not sent is refused)
 //   {"type":"display","gamma":g}   (the page's display gamma; the one that counts comes with the
 //                                   upgrade request as ?gamma=g, before the pipeline is built)
 // Server messages: binary MPEG-TS (one frame each); JSON text {"type":"stats",...} after each,
-// {"type":"hello",...} first, {"type":"error","message":...} before a refusal.
+// {"type":"hello",...} first, {"type":"error","message":...,"fatal":bool}: fatal before a
+// refusal, not fatal for a client message that was refused.
 #include <atomic>
 #include <chrono>
 #include <deque>
@@ -48,6 +49,7 @@
 #include <thread>
 
 #include "app/serve/camera_control.h"
+#include "app/serve/link_estimator.h"
 #include "graph/pipeline.h"
 #include "nodes/scene/camera_feed.h"
 #include "nodes/sink/stream_channel.h"
@@ -90,9 +92,9 @@ class Session {
  private:
   void run();
   void on_frame(std::vector<std::uint8_t> transport_stream, const sink::StreamFrameReport& report);
-  void on_ack(int frame);
-  void adapt_bitrate(std::chrono::steady_clock::time_point now);
-  void update_delivery_rate(std::chrono::steady_clock::time_point now);  // with mutex_ held
+  bool on_ack(int frame);  // false: refused (a frame never sent)
+  void adapt(std::chrono::steady_clock::time_point now);  // with mutex_ held
+  int camera_sequence_at(std::chrono::steady_clock::time_point fixed) const;  // with mutex_ held
   bool within_rate_limit();
   void time_lightcut_nodes();
 
@@ -107,23 +109,15 @@ class Session {
 
   std::mutex mutex_;  // guards what follows
   std::unique_ptr<CameraControl> control_;
-  struct Sent {
-    int frame;
-    std::int64_t bits;
-    std::chrono::steady_clock::time_point at;
-  };
-  std::deque<Sent> unacknowledged_;
-  std::deque<std::pair<std::chrono::steady_clock::time_point, std::int64_t>> acked_bits_;  // the last kDeliveryWindow's
-  std::chrono::steady_clock::time_point first_ack_at_{};
-  std::chrono::steady_clock::time_point last_adaptation_{};
+  std::unique_ptr<LinkEstimator> link_;
   std::chrono::steady_clock::time_point last_frame_at_{};
-  int congested_frames_ = 0, frames_since_adaptation_ = 0, last_qscale_ = 0;
-  double bitrate_target_ = 2e6;
-  double waited_seconds_ = 0;  // the channel's at the last adaptation
-  double frame_rate_ = 0;         // frames/s over the last adaptation's interval
-  double free_frame_rate_ = 0;    // frames/s while the client keeps up (smoothed); 0: not seen yet
-  bool client_bound_ = false;     // the last adaptation's verdict
-  double latency_ms_ = 0, delivery_bits_per_second_ = 0, display_gamma_ = 2.2;
+  double waited_at_last_frame_ = 0;
+  double busy_frame_seconds_ = 0;  // smoothed time a frame takes the pipeline when it need not wait
+  int last_qscale_ = 0;
+  double bitrate_target_ = 2e6;    // what stream_bitrate hands the encoder
+  double latency_ms_ = 0, display_gamma_ = 2.2;
+  std::deque<std::pair<std::chrono::steady_clock::time_point, int>> camera_moves_;  // when each seq was steered
+  std::int64_t refused_acks_ = 0;
   std::shared_ptr<LightcutTiming> lightcut_timing_;
   double message_tokens_ = 0;
   std::chrono::steady_clock::time_point tokens_at_{};

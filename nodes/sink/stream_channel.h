@@ -5,8 +5,10 @@
 // name: the server publishes one per client and passes its name as the nodes' `channel`
 // parameter. Through it:
 //  - stream_sink hands over each frame's MPEG-TS bytes and report (deliver), after waiting
-//    until the client has room (wait_for_room): the client's backlog paces the renderer, so a
-//    slow client costs the server less work instead of an unbounded queue;
+//    until the client has room (wait_for_room): fewer frames and fewer bits in flight than the
+//    limits the server sets from its estimate of the link (set_in_flight_limits). The client's
+//    backlog paces the renderer, so a slow link costs the server less work and the frames it
+//    could not take soon are not rendered, instead of queueing without bound;
 //  - the server sets the CBR target it measured for this client (set_bitrate_target), which
 //    stream_bitrate reads every frame and hands to mpeg_encode;
 //  - closing the channel (the client left) makes stream_sink end the run.
@@ -28,6 +30,7 @@ struct StreamFrameReport {
   int qscale = 0;
   std::int64_t bits = 0;
   double bitrate_target = 0.0;  // bit/s the encoder coded this picture for
+  bool repeated = false;        // a picture the encoder coded as a repeat of its reference
 };
 
 class StreamChannel {
@@ -37,13 +40,18 @@ class StreamChannel {
   // The server's receiver of frames; set before the pipeline starts.
   void set_consumer(Consumer consumer);
 
-  // Frames delivered but not yet acknowledged by the client: deliver adds one, the server calls
-  // acknowledge when the page reports a frame shown (or when it drops one).
-  void acknowledge(int frames = 1);
+  // Frames (and their bits) delivered but not yet acknowledged by the client: deliver adds one,
+  // the server calls acknowledge when the page reports frames shown (or dropped).
+  void acknowledge(int frames, std::int64_t bits);
   int frames_in_flight() const;
-  // Blocks until fewer than `max_in_flight` frames are in flight, or the channel is closed
+  std::int64_t bits_in_flight() const;
+  // The server's limits beyond the sink's own frame limit; none until set.
+  void set_in_flight_limits(int frames, std::int64_t bits);
+  // Blocks until fewer than `max_in_flight` frames (and fewer than the server's limits of
+  // frames and bits, though one frame may always go) are in flight, or the channel is closed
   // (then false).
   bool wait_for_room(int max_in_flight);
+  bool has_room(int max_in_flight) const;
   // Seconds the pipeline has spent in wait_for_room so far: what the client, not rendering,
   // cost (the server tells the renderer's own frame rate from it).
   double waited_seconds() const;
@@ -60,10 +68,15 @@ class StreamChannel {
   static std::shared_ptr<StreamChannel> find(const std::string& name);
 
  private:
+  bool room_locked(int max_in_flight) const;  // with mutex_ held
+
   mutable std::mutex mutex_;
   std::condition_variable room_;
   Consumer consumer_;
   int frames_in_flight_ = 0;
+  std::int64_t bits_in_flight_ = 0;
+  int frame_limit_ = 1 << 30;
+  std::int64_t bit_limit_ = std::int64_t{1} << 62;
   double waited_seconds_ = 0;
   std::atomic<double> bitrate_target_{0.0};
   std::atomic<bool> closed_{false};

@@ -2,7 +2,8 @@
 //
 // Each frame's pictures become whole TS packets (stream_ts.h) delivered through the session's
 // StreamChannel as one message. Before delivering, the node waits until the client has fewer
-// than `max_in_flight` frames unacknowledged: a client that cannot keep up slows the
+// than `max_in_flight` frames unacknowledged, and is within the frames and bits in flight its
+// server allows from its estimate of the link: a client that cannot keep up slows the
 // pipeline down to its pace (and its bandwidth estimate lowers the encoder's target) instead
 // of queueing frames without bound. When the client has left, the channel is closed and the
 // node ends the run by failing with "the client disconnected", which the framework turns into
@@ -64,6 +65,7 @@ class StreamSink : public graph::Node {
       writer_->write(picture, bytes);
       report.picture_type = picture.picture_type;
       report.qscale = picture.quantiser_scale;
+      report.repeated = report.repeated || picture.repeated;
       report.bits += 8 * static_cast<std::int64_t>(picture.bytes.size());
     }
     const auto before = std::chrono::steady_clock::now();

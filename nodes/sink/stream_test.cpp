@@ -162,6 +162,29 @@ TEST(StreamBitrate, LowersMpegEncodeQuantisationWhenTheTargetDrops) {
   StreamChannel::withdraw("stream-test-target");
 }
 
+TEST(StreamChannel, RoomIsLimitedByFramesAndBitsButOneFrameMayAlwaysGo) {
+  StreamChannel channel;
+  StreamFrameReport report;
+  report.bits = 800;
+  channel.set_in_flight_limits(5, 1000);
+  EXPECT_TRUE(channel.has_room(3));
+  channel.deliver({}, report);
+  EXPECT_TRUE(channel.has_room(3)) << "800 of 1000 bits";
+  channel.deliver({}, report);
+  EXPECT_FALSE(channel.has_room(3)) << "1600 of 1000 bits";
+  channel.acknowledge(2, 1600);
+  channel.set_in_flight_limits(5, 10);
+  EXPECT_TRUE(channel.has_room(3)) << "nothing in flight: a frame larger than the budget still goes";
+  channel.set_in_flight_limits(2, 1 << 20);
+  channel.deliver({}, report);
+  channel.deliver({}, report);
+  EXPECT_FALSE(channel.has_room(3)) << "the server's frame limit";
+  channel.set_in_flight_limits(8, 1 << 20);
+  EXPECT_TRUE(channel.has_room(3));
+  EXPECT_FALSE(channel.has_room(2)) << "the sink's own limit";
+  EXPECT_EQ(channel.bits_in_flight(), 1600);
+}
+
 TEST(StreamSink, WaitsForAcknowledgementsAndStopsWhenTheClientLeaves) {
   auto channel = std::make_shared<StreamChannel>();
   StreamChannel::publish("stream-test-sink", channel);
@@ -186,7 +209,7 @@ TEST(StreamSink, WaitsForAcknowledgementsAndStopsWhenTheClientLeaves) {
   EXPECT_EQ(channel->frames_in_flight(), 2);
   std::thread acknowledger([&] {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    channel->acknowledge();
+    channel->acknowledge(1, 0);
   });
   run_frame(2);  // waits for the acknowledgement
   acknowledger.join();
