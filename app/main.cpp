@@ -213,7 +213,12 @@ int main(int argc, char** argv) {
   serve::ServerOptions serve_options;
   serve_options.web_root = R2M_WEB_ROOT;
   auto* serve_command = app.add_subcommand("serve", "stream a pipeline to browsers over WebSocket, one session per client");
-  serve_command->add_option("pipeline", serve_options.pipeline, "streaming pipeline YAML (with a stream_sink)")
+  serve_command->footer(
+      "Streaming pipelines: pipelines/cornell-box-stream.yaml (the coupled Cornell box, irradiance cache),\n"
+      "pipelines/cornell-box-stream-per-pixel.yaml (per-pixel lightcuts). Open the printed URL; drag to orbit,\n"
+      "W/A/S/D to walk, Q/E down/up, arrow keys to look around. README: \"Streaming to a browser\".");
+  serve_command->add_option("pipeline", serve_options.pipeline,
+                            "streaming pipeline YAML (with a stream_sink), e.g. pipelines/cornell-box-stream.yaml")
       ->required()
       ->check(CLI::ExistingFile);
   serve_command->add_option("--port", serve_options.port, "TCP port (0: any free one)")->capture_default_str();
@@ -221,7 +226,10 @@ int main(int argc, char** argv) {
   serve_command->add_option("--max-sessions", serve_options.max_sessions, "clients served at once; more are refused")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  serve_command->add_option("--token", serve_options.token, "require ?token=T on the page and the WebSocket");
+  serve_command->add_option("--token", serve_options.token,
+                            "require a token: open http://HOST:PORT/?token=T (letters, digits, -._~)");
+  serve_command->add_option("--allow-host", serve_options.allowed_hosts,
+                            "also accept this Host name (name or name:port), e.g. a TLS reverse proxy's; repeatable");
   serve_command->add_option("--resolution", serve_resolution, "override the pipeline's resolution, WxH");
   serve_command->add_option("--threads", serve_options.threads, "worker threads (default: all cores)");
   serve_command->add_option("--web-root", serve_options.web_root, "folder with index.html, app.js, node_modules");

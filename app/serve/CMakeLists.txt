@@ -1,9 +1,9 @@
 # r2m serve: the HTTP/WebSocket streaming server (Boost.Beast, header-only from libboost-dev).
 find_package(Boost 1.74 REQUIRED)
-# The link estimator needs nothing of the rest: its test links it alone.
-add_library(r2m_serve_core STATIC link_estimator.cpp)
+# The link estimator and the request guard need nothing of the rest: their tests link them alone.
+add_library(r2m_serve_core STATIC link_estimator.cpp request_guard.cpp)
 target_link_libraries(r2m_serve_core PUBLIC r2m_deps)
-r2m_test(serve_core_test SOURCES link_estimator_test.cpp LIBS r2m_serve_core)
+r2m_test(serve_core_test SOURCES link_estimator_test.cpp request_guard_test.cpp LIBS r2m_serve_core)
 
 add_library(r2m_serve STATIC server.cpp session.cpp camera_control.cpp)
 target_link_libraries(r2m_serve PUBLIC r2m_nodes r2m_serve_core Boost::boost)

@@ -22,6 +22,7 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include "app/serve/request_guard.h"
 #include "app/serve/session.h"
 #include "graph/diagnostics.h"
 
@@ -40,33 +41,15 @@ constexpr std::size_t kMaxQueuedBytes = 64 * 1024 * 1024;
 
 struct ServerState {
   ServerOptions options;
+  unsigned short port = 0;  // the one listened on
   std::atomic<int> next_session_id{1};
   std::atomic<int> active{0};  // connections holding a session
 };
 
-std::string query_value(std::string_view target, std::string_view key) {
-  const auto question = target.find('?');
-  if (question == std::string_view::npos) return {};
-  std::string_view query = target.substr(question + 1);
-  while (!query.empty()) {
-    const auto amp = query.find('&');
-    const std::string_view pair = query.substr(0, amp);
-    const auto eq = pair.find('=');
-    if (pair.substr(0, eq) == key) return eq == std::string_view::npos ? "" : std::string(pair.substr(eq + 1));
-    if (amp == std::string_view::npos) break;
-    query.remove_prefix(amp + 1);
-  }
-  return {};
-}
-
 std::string_view path_of(std::string_view target) { return target.substr(0, target.find('?')); }
 
-// Constant-time comparison: a token check should not leak how many characters matched.
-bool same_token(const std::string& a, const std::string& b) {
-  if (a.size() != b.size()) return false;
-  unsigned char difference = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) difference |= static_cast<unsigned char>(a[i] ^ b[i]);
-  return difference == 0;
+std::string error_message(const std::string& why, bool fatal) {
+  return nlohmann::json{{"type", "error"}, {"fatal", fatal}, {"message", why}}.dump();
 }
 
 class StreamConnection : public std::enable_shared_from_this<StreamConnection> {
@@ -125,7 +108,7 @@ class StreamConnection : public std::enable_shared_from_this<StreamConnection> {
 
   void refuse(const std::string& why) {
     auto self = shared_from_this();
-    auto text = std::make_shared<std::string>(nlohmann::json{{"type", "error"}, {"message", why}}.dump());
+    auto text = std::make_shared<std::string>(error_message(why, true));
     ws_.text(true);
     ws_.async_write(net::buffer(*text), [self, text](beast::error_code, std::size_t) {
       self->ws_.async_close(websocket::close_reason(websocket::close_code::try_again_later, "server full or failed"),
@@ -236,15 +219,26 @@ class HttpConnection : public std::enable_shared_from_this<HttpConnection> {
     if (error) return;
     http::request<http::string_body> request = parser_->release();
     const std::string target(request.target());
-    const bool token_ok =
-        state_.options.token.empty() || same_token(query_value(target, "token"), state_.options.token);
+    // Every request, page, asset or socket, must name this server (DNS rebinding).
+    const std::string host(request[http::field::host]);
+    beast::error_code local_error;
+    const tcp::endpoint local = stream_.socket().local_endpoint(local_error);
+    if (local_error) return;
+    const LocalAddress reached{local.address().to_string(), local.address().is_loopback(), local.port()};
+    if (!host_allowed(host, reached, state_.options.allowed_hosts)) {
+      if (refused_hosts_logged_++ < 4) spdlog::warn("refused a request for Host '{}'", host);
+      return respond(request, http::status::forbidden,
+                     fmt::format("Host '{}' is not this server's address (r2m serve --allow-host NAME admits a name)\n", host));
+    }
+    const std::string& token = state_.options.token;
+    const bool query_token_ok = !token.empty() && same_token(query_value(target, "token"), token);
+    const bool token_ok = token.empty() || query_token_ok ||
+                          same_token(cookie_value(std::string(request[http::field::cookie]), token_cookie_name(state_.port)), token);
     if (websocket::is_upgrade(request)) {
       if (path_of(target) != "/stream") return respond(request, http::status::not_found, "no such endpoint\n");
       if (!token_ok) return respond(request, http::status::forbidden, "a valid ?token= is required\n");
       const auto origin = request.find(http::field::origin);
-      const auto host = request.find(http::field::host);
-      if (origin != request.end() &&
-          (host == request.end() || origin->value() != "http://" + std::string(host->value()))) {
+      if (origin != request.end() && !origin_matches_host(std::string(origin->value()), host)) {
         spdlog::warn("refused a WebSocket from origin '{}'", std::string(origin->value()));
         return respond(request, http::status::forbidden, "cross-origin WebSocket refused\n");
       }
@@ -271,15 +265,22 @@ class HttpConnection : public std::enable_shared_from_this<HttpConnection> {
                      fmt::format("{} is missing: run ./r2m (it runs npm install in web/)\n", file->second.first));
     std::ostringstream body;
     body << in.rdbuf();
-    respond(request, http::status::ok, body.str(), file->second.second);
+    // The page's URL has the token; the scripts it loads and its socket do not need it in
+    // theirs: the cookie carries it. HttpOnly (no script reads it), SameSite=Strict (no other
+    // site's page sends it).
+    std::string cookie;
+    if (query_token_ok)
+      cookie = fmt::format("{}={}; Path=/; HttpOnly; SameSite=Strict", token_cookie_name(state_.port), token);
+    respond(request, http::status::ok, body.str(), file->second.second, cookie);
   }
 
   void respond(const http::request<http::string_body>& request, http::status status, std::string body,
-               const std::string& type = "text/plain; charset=utf-8") {
+               const std::string& type = "text/plain; charset=utf-8", const std::string& cookie = {}) {
     auto response = std::make_shared<http::response<http::string_body>>(status, request.version());
     response->set(http::field::server, "r2m serve");
     response->set(http::field::content_type, type);
     response->set(http::field::cache_control, "no-store");
+    if (!cookie.empty()) response->set(http::field::set_cookie, cookie);
     response->keep_alive(request.keep_alive());
     response->body() = request.method() == http::verb::head ? "" : std::move(body);
     response->prepare_payload();
@@ -292,6 +293,7 @@ class HttpConnection : public std::enable_shared_from_this<HttpConnection> {
   ServerState& state_;
   beast::flat_buffer buffer_;
   std::optional<http::request_parser<http::string_body>> parser_;
+  int refused_hosts_logged_ = 0;
 };
 
 class Listener : public std::enable_shared_from_this<Listener> {
@@ -330,7 +332,12 @@ int run_server(const ServerOptions& options) {
   beast::error_code error;
   const auto address = net::ip::make_address(options.bind, error);
   if (error) throw std::invalid_argument(fmt::format("--bind {}: not an IP address", options.bind));
+  if (!options.token.empty() && !token_is_well_formed(options.token))
+    throw std::invalid_argument("--token: use letters, digits and -._~ only (it travels unescaped in URLs and cookies)");
+  for (const std::string& name : options.allowed_hosts)
+    if (!parse_host(name)) throw std::invalid_argument(fmt::format("--allow-host {}: not a host name or name:port", name));
   auto listener = std::make_shared<Listener>(io, tcp::endpoint(address, options.port), state);
+  state.port = listener->port();
   listener->accept();
   if (!address.is_loopback())
     spdlog::warn("listening on {}: reachable from other machines{}", options.bind,
