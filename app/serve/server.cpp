@@ -90,11 +90,18 @@ class StreamConnection : public std::enable_shared_from_this<StreamConnection> {
       settings.height = state_.options.height;
       settings.threads = state_.options.threads;
       settings.display_gamma = display_gamma_;
-      session_ = std::make_shared<Session>(id, settings, [weak, executor](std::string message, bool binary) {
-        net::post(executor, [weak, message = std::move(message), binary]() mutable {
-          if (auto self = weak.lock()) self->send(std::move(message), binary);
-        });
-      });
+      session_ = std::make_shared<Session>(
+          id, settings,
+          [weak, executor](std::string message, bool binary) {
+            net::post(executor, [weak, message = std::move(message), binary]() mutable {
+              if (auto self = weak.lock()) self->send(std::move(message), binary);
+            });
+          },
+          [weak, executor](std::string why) {
+            net::post(executor, [weak, why = std::move(why)]() {
+              if (auto self = weak.lock()) self->end_failed_session(why);
+            });
+          });
       session_->start();
     } catch (const std::exception& e) {
       spdlog::error("session {} could not start: {}", id, e.what());
@@ -116,6 +123,19 @@ class StreamConnection : public std::enable_shared_from_this<StreamConnection> {
     });
   }
 
+ public:
+  // The session's pipeline failed: the page hears why, then the connection closes with 1011
+  // (internal error), once what was queued before has gone out; the slot is freed at once.
+  void end_failed_session(const std::string& why) {
+    if (!session_) return;
+    spdlog::warn("session {} failed; closing its connection", session_->id());
+    release_session();
+    queue_.push_back({std::make_shared<std::string>(error_message("the session failed: " + why, true)), false});
+    close_after_queue_ = true;
+    if (!writing_) write_next();
+  }
+
+ private:
   void read() { ws_.async_read(buffer_, beast::bind_front_handler(&StreamConnection::on_read, shared_from_this())); }
 
   void on_read(beast::error_code error, std::size_t) {
@@ -137,7 +157,7 @@ class StreamConnection : public std::enable_shared_from_this<StreamConnection> {
   }
 
   void send(std::string message, bool binary) {
-    if (!session_) return;
+    if (!session_ || close_after_queue_) return;
     queued_bytes_ += message.size();
     if (queued_bytes_ > kMaxQueuedBytes) {
       spdlog::warn("session {}: send queue over {} MB, closing", session_->id(), kMaxQueuedBytes >> 20);
@@ -150,6 +170,14 @@ class StreamConnection : public std::enable_shared_from_this<StreamConnection> {
   }
 
   void write_next() {
+    if (queue_.empty()) {
+      if (close_after_queue_ && !closing_) {
+        closing_ = true;
+        ws_.async_close(websocket::close_reason(websocket::close_code::internal_error, "session failed"),
+                        [self = shared_from_this()](beast::error_code) {});
+      }
+      return;
+    }
     writing_ = true;
     ws_.binary(queue_.front().second);
     ws_.async_write(net::buffer(*queue_.front().first),
@@ -164,7 +192,7 @@ class StreamConnection : public std::enable_shared_from_this<StreamConnection> {
       release_session();
       return;
     }
-    if (!queue_.empty()) write_next();
+    write_next();
   }
 
   // Ends the session off the network thread (joining its pipeline takes up to a frame) and
@@ -198,6 +226,7 @@ class StreamConnection : public std::enable_shared_from_this<StreamConnection> {
   std::deque<std::pair<std::shared_ptr<std::string>, bool>> queue_;
   std::size_t queued_bytes_ = 0;
   bool writing_ = false;  // an async_write of queue_.front() is pending
+  bool close_after_queue_ = false, closing_ = false;
 };
 
 class HttpConnection : public std::enable_shared_from_this<HttpConnection> {

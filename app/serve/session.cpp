@@ -93,8 +93,8 @@ class TimedNode : public graph::Node {
 
 }  // namespace
 
-Session::Session(int id, const SessionSettings& settings, Sender send)
-    : id_(id), name_(fmt::format("session-{}", id)), settings_(settings), send_(std::move(send)) {
+Session::Session(int id, const SessionSettings& settings, Sender send, Ended ended)
+    : id_(id), name_(fmt::format("session-{}", id)), settings_(settings), send_(std::move(send)), ended_(std::move(ended)) {
   ++live_;
   graph::PipelineLoader loader(nodes::registry());
   graph::Diagnostics diagnostics;
@@ -208,11 +208,16 @@ void Session::run() {
   options.threads = settings_.threads;
   options.profile_window_frames = 300;
   graph::RunResult result = graph::run_pipeline(pipeline_, options);
-  if (result.failure && !channel_->closed())
-    spdlog::error("session {}: {}", id_, result.failure->format());
   for (graph::NodeInstance& node : pipeline_.nodes)
     if (node.node) node.node->close();
   spdlog::info("session {} ended after {} frames", id_, frames_sent_.load());
+  // The client did not leave: the pipeline failed (or ran out of frames). The page must hear
+  // it and be disconnected, so that it says so and reconnects, and the slot is freed.
+  if (!channel_->closed()) {
+    const std::string why = result.failure ? result.failure->format() : "the stream ended";
+    if (result.failure) spdlog::error("session {}: {}", id_, why);
+    if (ended_) ended_(why);
+  }
 }
 
 void Session::stop() {

@@ -35,8 +35,9 @@
 //   {"type":"display","gamma":g}   (the page's display gamma; the one that counts comes with the
 //                                   upgrade request as ?gamma=g, before the pipeline is built)
 // Server messages: binary MPEG-TS (one frame each); JSON text {"type":"stats",...} after each,
-// {"type":"hello",...} first, {"type":"error","message":...,"fatal":bool}: fatal before a
-// refusal, not fatal for a client message that was refused.
+// {"type":"hello",...} first, {"type":"error","message":...,"fatal":bool}: fatal before the
+// server closes the connection (a refusal, or a session whose pipeline failed: close code
+// 1011), not fatal for a client message that was refused.
 #include <atomic>
 #include <chrono>
 #include <deque>
@@ -71,9 +72,12 @@ class Session {
   // `send(text_or_bytes, binary)` queues a message to the client; it is called from the
   // session's thread and must be thread-safe.
   using Sender = std::function<void(std::string message, bool binary)>;
+  // Called from the session's thread when its pipeline ended without the client leaving (a
+  // node failed): the server tells the client `why` and closes the connection.
+  using Ended = std::function<void(std::string why)>;
 
   // Builds and instantiates the pipeline; throws graph::PipelineError or std::exception.
-  Session(int id, const SessionSettings& settings, Sender send);
+  Session(int id, const SessionSettings& settings, Sender send, Ended ended = {});
   ~Session();  // stops and joins
   Session(const Session&) = delete;
   Session& operator=(const Session&) = delete;
@@ -102,6 +106,7 @@ class Session {
   std::string name_;
   SessionSettings settings_;
   Sender send_;
+  Ended ended_;
   graph::Pipeline pipeline_;
   std::shared_ptr<scene::CameraFeed> feed_;
   std::shared_ptr<sink::StreamChannel> channel_;
