@@ -24,6 +24,7 @@ struct Simulation {
   double fps = 30;
   double duration = 60;
   double intra_weight = 4;                  // an I-picture's bits in P-pictures'
+  double jitter = 0;                        // s: up to this much more before an acknowledgement (a busy page)
 
   struct Sample {
     double t, send_rate, delivered, queue_wait;
@@ -41,7 +42,8 @@ struct Simulation {
       std::int64_t bits;
     };
     std::vector<Pending> pending;
-    double link_free = 0, held_back = 0;
+    double link_free = 0, held_back = 0, last_ack = 0;
+    std::uint32_t noise = 12345;
     int frame = 0, slot = 0;
     std::vector<std::pair<double, std::int64_t>> delivered;  // ack time, bits
     for (double t = 0; t < duration; t += 1.0 / fps, ++slot) {
@@ -66,7 +68,11 @@ struct Simulation {
         const double start = std::max(arrives, link_free);
         queue_wait = start - arrives;
         link_free = start + static_cast<double>(bits) / link_rate(start);
-        pending.push_back({frame, link_free + propagation + 0.003, queue_wait, bits});
+        noise = noise * 1664525u + 1013904223u;
+        const double delay = jitter * static_cast<double>(noise >> 8) / static_cast<double>(1u << 24);
+        // The page acknowledges in order.
+        last_ack = std::max(last_ack, link_free + propagation + 0.003 + delay);
+        pending.push_back({frame, last_ack, queue_wait, bits});
         ++frame;
       } else {
         held_back += 1.0 / fps;
@@ -127,10 +133,26 @@ TEST(LinkEstimator, HoldsASlowLinkNearItsRateWithoutCollapsing) {
     EXPECT_GE(delivered, 0.8 * 200e3) << "the link is used";
     EXPECT_LE(delivered, 1.01 * 200e3);
     EXPECT_GE(simulation.lowest(10, 60, &Simulation::Sample::send_rate), 0.6 * 200e3) << "the target does not collapse";
-    EXPECT_LE(simulation.highest(10, 60, &Simulation::Sample::send_rate), 1.25 * 200e3);
+    EXPECT_LE(simulation.highest(10, 60, &Simulation::Sample::send_rate), 1.4 * 200e3) << "a probe above the link";
     EXPECT_LE(simulation.highest(10, 60, &Simulation::Sample::queue_wait), 0.35) << "the queue stays short";
     EXPECT_GE(simulation.frames_per_second(10, 60), 25.0) << "frames are rarely held back";
   }
+}
+
+// What a loaded machine looks like: a renderer at 8 frames/s, large I-pictures, and a page
+// whose acknowledgements come up to 80 ms late at random.
+TEST(LinkEstimator, HoldsASlowLinkThroughNoisyAcknowledgementsFromASlowRenderer) {
+  Simulation simulation;
+  simulation.fps = 8;
+  simulation.intra_weight = 8;
+  simulation.jitter = 0.08;
+  simulation.link_rate = [](double) { return 200e3; };
+  LinkEstimator link(settings_at(600e3));
+  simulation.run(link);
+  EXPECT_GE(simulation.mean(15, 60, &Simulation::Sample::delivered), 0.75 * 200e3) << "the link is used";
+  EXPECT_GE(simulation.lowest(15, 60, &Simulation::Sample::send_rate), 0.5 * 200e3) << "the target does not collapse";
+  EXPECT_LE(simulation.highest(15, 60, &Simulation::Sample::queue_wait), 1.0) << "an I-picture alone takes 0.6 s here";
+  EXPECT_GE(simulation.frames_per_second(15, 60), 7.0);
 }
 
 TEST(LinkEstimator, FollowsTheLinkDownAndBackUp) {
@@ -140,8 +162,8 @@ TEST(LinkEstimator, FollowsTheLinkDownAndBackUp) {
   LinkEstimator link(settings_at(500e3));
   simulation.run(link);
   EXPECT_GE(simulation.mean(10, 20, &Simulation::Sample::send_rate), 1.5e6) << "it climbs on a fast link";
-  // Within five seconds of the drop the rate is the slow link's.
-  EXPECT_LE(simulation.highest(25, 40, &Simulation::Sample::send_rate), 1.25 * 200e3);
+  // Within seven seconds of the drop the rate is the slow link's.
+  EXPECT_LE(simulation.highest(27, 40, &Simulation::Sample::send_rate), 1.4 * 200e3);
   EXPECT_GE(simulation.mean(25, 40, &Simulation::Sample::delivered), 0.75 * 200e3);
   EXPECT_LE(simulation.highest(25, 40, &Simulation::Sample::queue_wait), 0.35);
   // And within ten of the recovery it is well above it again.

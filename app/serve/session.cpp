@@ -25,6 +25,8 @@ constexpr int kLiveLastFrame = 1 << 30;  // "unbounded": 414 days at 30 frames/s
 constexpr double kMinimumTarget = 5e4, kMaximumTarget = 1.2e7;
 constexpr int kFinestQscale = 2;  // MPEG-1's quantiser_scale code 1
 constexpr std::size_t kCameraMovesKept = 256;
+constexpr auto kSentWindow = std::chrono::seconds(2);
+constexpr auto kCorrectionInterval = std::chrono::milliseconds(250);
 
 double milliseconds(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
 
@@ -235,6 +237,7 @@ void Session::on_frame(std::vector<std::uint8_t> transport_stream, const sink::S
   {
     std::lock_guard lock(mutex_);
     link_->sent(report.frame, report.bits, now);
+    sent_bits_.emplace_back(now, report.bits);
     last_qscale_ = report.qscale;
     // How long a frame takes the pipeline when it need not wait for room: the renderer's own
     // pace. The first frame (scene, BVH and photons set up) is no measure of it.
@@ -244,7 +247,9 @@ void Session::on_frame(std::vector<std::uint8_t> transport_stream, const sink::S
       const double interval = std::chrono::duration<double>(now - last_frame_at_).count();
       frame_ms = 1000.0 * interval;
       const double busy = std::max(interval - (waited - waited_at_last_frame_), 1e-3);
-      busy_frame_seconds_ = busy_frame_seconds_ > 0 ? 0.9 * busy_frame_seconds_ + 0.1 * busy : busy;
+      // Over about twenty frames: the encoder's target is the send rate scaled by it, and a
+      // target that follows each frame's time would move the qscale with it.
+      busy_frame_seconds_ = busy_frame_seconds_ > 0 ? 0.95 * busy_frame_seconds_ + 0.05 * busy : busy;
     }
     last_frame_at_ = now;
     waited_at_last_frame_ = waited;
@@ -305,10 +310,23 @@ void Session::adapt(Clock::time_point now) {
   // At the finest quantiser more bits would only be stuffing.
   link_->update(now, channel_->waited_seconds(), last_qscale_ > kFinestQscale);
   // The encoder spends target / fps bits a frame; at the renderer's own frame rate that is
-  // the send rate only when scaled by fps over that rate.
+  // the send rate only when scaled by fps over that rate. What that leaves (the frame rate
+  // measured late, the encoder draining or filling its VBV) the correction takes out: the
+  // bits sent over the last two seconds against the send rate, a few per cent a look.
   const double nominal = pipeline_.info.fps;
   const double renderer_fps = busy_frame_seconds_ > 0 ? std::min(nominal, 1.0 / busy_frame_seconds_) : nominal;
-  bitrate_target_ = std::clamp(link_->send_rate() * nominal / renderer_fps, kMinimumTarget, kMaximumTarget);
+  while (!sent_bits_.empty() && now - sent_bits_.front().first > kSentWindow) sent_bits_.pop_front();
+  if (now - last_correction_ >= kCorrectionInterval && !sent_bits_.empty() &&
+      now - sent_bits_.front().first > kSentWindow / 2) {
+    last_correction_ = now;
+    double sent = 0;
+    for (const auto& [at, bits] : sent_bits_) sent += static_cast<double>(bits);
+    const double sent_rate = sent / std::chrono::duration<double>(kSentWindow).count();
+    const double wanted = std::clamp(link_->send_rate() / std::max(sent_rate, 1.0), 0.95, 1.05);
+    // At the finest qscale the encoder cannot spend more: asking more would only stuff.
+    if (wanted < 1.0 || last_qscale_ > kFinestQscale) correction_ = std::clamp(correction_ * wanted, 0.25, 4.0);
+  }
+  bitrate_target_ = std::clamp(link_->send_rate() * nominal / renderer_fps * correction_, kMinimumTarget, kMaximumTarget);
   channel_->set_bitrate_target(bitrate_target_);
   channel_->set_in_flight_limits(link_->max_frames_in_flight(), link_->in_flight_budget());
 }

@@ -120,6 +120,9 @@ class Session {
   double busy_frame_seconds_ = 0;  // smoothed time a frame takes the pipeline when it need not wait
   int last_qscale_ = 0;
   double bitrate_target_ = 2e6;    // what stream_bitrate hands the encoder
+  double correction_ = 1.0;        // of the encoder's target, so that what is sent is the send rate
+  std::deque<std::pair<std::chrono::steady_clock::time_point, std::int64_t>> sent_bits_;  // the last two seconds'
+  std::chrono::steady_clock::time_point last_correction_{};
   double latency_ms_ = 0, display_gamma_ = 2.2;
   std::deque<std::pair<std::chrono::steady_clock::time_point, int>> camera_moves_;  // when each seq was steered
   std::int64_t refused_acks_ = 0;
