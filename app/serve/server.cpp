@@ -278,6 +278,8 @@ class HttpConnection : public std::enable_shared_from_this<HttpConnection> {
     if (request.method() != http::verb::get && request.method() != http::verb::head)
       return respond(request, http::status::method_not_allowed, "GET only\n");
     if (!token_ok) return respond(request, http::status::forbidden, "a valid ?token= is required\n");
+    // Browsers ask for it unprompted; an empty answer keeps their consoles free of a 404.
+    if (path_of(target) == "/favicon.ico") return respond(request, http::status::no_content, "");
     // A fixed map, not a file system walk: nothing else under web/ is reachable.
     static const std::map<std::string, std::pair<std::string, std::string>, std::less<>> files = {
         {"/", {"index.html", "text/html; charset=utf-8"}},
