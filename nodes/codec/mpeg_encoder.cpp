@@ -712,8 +712,9 @@ struct MpegEncoder::Impl {
     }
     const std::int64_t minimum = rate_control->minimum_picture_bits();
     const std::int64_t bits = static_cast<std::int64_t>(coded.bytes.size()) * 8;
+    std::int64_t stuffing = 0;
     if (bits < minimum) {
-      const std::int64_t stuffing = (minimum - bits + 7) / 8;
+      stuffing = (minimum - bits + 7) / 8;
       coded.bytes.insert(coded.bytes.end(), static_cast<std::size_t>(stuffing), 0);
       statistics.stuffing_bytes += stuffing;
     }
@@ -722,7 +723,7 @@ struct MpegEncoder::Impl {
     if (effort == CodingEffort::repeat) {
       rate_control->picture_repeated(slot_type, final_bits);
     } else {
-      rate_control->picture_coded(job.type, final_bits, coded.mean_qscale);
+      rate_control->picture_coded(job.type, final_bits, coded.mean_qscale, 8 * stuffing);
       last_coded_qscale = coded.mean_qscale;
     }
     return coded;

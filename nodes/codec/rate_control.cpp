@@ -87,8 +87,12 @@ int RateController::coarser_qscale(int quantiser_scale) const {
   return std::max(quantiser_scale, snap(quantiser_scale_from_code(coarser, nonlinear_)));
 }
 
-void RateController::picture_coded(char type, std::int64_t bits, double mean_qscale) {
-  const double measured = static_cast<double>(bits) * mean_qscale;
+void RateController::picture_coded(char type, std::int64_t bits, double mean_qscale, std::int64_t stuffing) {
+  // With the step limit (a live stream) stuffing is no part of the content's complexity: a
+  // target near the VBV's size stuffs every picture, and counting the zeros made TM5 choose
+  // ever coarser qscales for pictures that were mostly zeros (qscale 54 at 7 Mbit/s on 256x256).
+  const std::int64_t content = max_qscale_step_ > 0 ? bits - stuffing : bits;
+  const double measured = static_cast<double>(content) * mean_qscale;
   double& complexity = type == 'I' ? complexity_i_ : type == 'P' ? complexity_p_ : complexity_b_;
   bool& seen = type == 'I' ? seen_i_ : type == 'P' ? seen_p_ : seen_b_;
   // TM5 takes each picture's complexity as the next one's. Where bits fall steeply with the

@@ -41,8 +41,8 @@ class RateController {
   // Larger legal quantiser_scale for a re-code after an underflow would have happened.
   int coarser_qscale(int quantiser_scale) const;
 
-  // Accounts a coded picture (its final size, including stuffing).
-  void picture_coded(char picture_type, std::int64_t bits, double mean_qscale);
+  // Accounts a coded picture (its final size, including the `stuffing` bits in it).
+  void picture_coded(char picture_type, std::int64_t bits, double mean_qscale, std::int64_t stuffing = 0);
   // Accounts a picture coded as a repeat of its reference in the slot of a picture of
   // `slot_type`: its bits leave the buffer, but it says nothing of the content's complexity
   // nor of the qscale. An I-picture's slot does not advance the GOP: the I-picture comes with
