@@ -19,7 +19,8 @@
 // enforces (frames beyond them are not rendered). The encoder spends target / fps bits a frame;
 // a renderer slower than `fps` sends correspondingly fewer a second, so the target handed to
 // stream_bitrate is the send rate scaled by fps over the frame rate the renderer reaches by
-// itself (its time not spent waiting for room). mpeg_encode's rate control then picks the
+// itself (its time not spent waiting for room), and by a slow correction that brings the bits
+// actually sent over two seconds to the send rate. mpeg_encode's rate control then picks the
 // qscale, within its qscale_step of the last picture's, and the perceptual model turns a
 // coarser qscale into larger thresholds and smaller cuts.
 //
