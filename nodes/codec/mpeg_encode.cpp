@@ -17,7 +17,7 @@
 // | intra_dc_precision  | integer | 8       | 8..10          | intra DC precision in bits (MPEG-2; MPEG-1: 8)        |
 // | bitrate             | real    | 0       | 0..8e7         | CBR target in bit/s, schedulable; 0: constant qscale  |
 // | vbv_buffer          | real    | 0       | 0..1e8         | CBR VBV buffer bits; 0: one second, level-capped      |
-// | qscale_step         | integer | 0       | 0..31          | CBR: most quantiser_scale_code change per picture (0: any) |
+// | qscale_step         | integer | 0       | 0..31          | CBR: most quantiser_scale_code change per picture, re-codes included (0: any) |
 // | gop.n               | integer | 12      | 1..1000        | pictures from one I-picture to the next               |
 // | gop.m               | integer | 3       | 1..17          | anchor distance; M - 1 B-pictures between anchors     |
 // | gop.closed          | boolean | false   |                | closed GOPs (leading B-pictures predict backward only)|
@@ -243,8 +243,8 @@ const graph::NodeDescriptor& mpeg_encode_descriptor() {
                       .doc = "CBR VBV buffer in bits; 0: one second of stream, capped by the level"},
                      {.name = "qscale_step", .kind = graph::ParamKind::integer, .default_value = "0", .min = 0,
                       .max = 31,
-                      .doc = "CBR: the most quantiser_scale_code may change from one picture to the next, unless the VBV "
-                             "forces a coarser one (0: no limit)"},
+                      .doc = "CBR: the most quantiser_scale_code may change from one picture to the next; a picture the "
+                             "VBV cannot hold within it is coded with less or repeated (0: no limit)"},
                      {.name = "gop.n", .kind = graph::ParamKind::integer, .default_value = "12", .min = 1, .max = 1000,
                       .doc = "pictures from one I-picture to the next"},
                      {.name = "gop.m", .kind = graph::ParamKind::integer, .default_value = "3", .min = 1, .max = 17,

@@ -56,9 +56,10 @@ struct EncoderSettings {
   std::vector<std::int64_t> bitrate_schedule;
   int min_qscale = 1;    // CBR clamp (snapped to legal values)
   int max_qscale = 112;
-  // CBR: the most quantiser_scale_code may change from one coded picture to the next, unless
-  // the VBV forces a coarser one (0: no limit). For live streams, whose target follows the
-  // network: without it a target that halves doubles the qscale at once (quality pumping).
+  // CBR: the most quantiser_scale_code may change from one coded picture to the next (0: no
+  // limit); a picture the VBV cannot hold within it is coded with less, or repeated. For live
+  // streams, whose target follows the network: without it a target that halves doubles the
+  // qscale at once (quality pumping).
   int max_qscale_step = 0;
 
   int motion_candidates = 5;      // candidate vectors evaluated per macroblock and reference

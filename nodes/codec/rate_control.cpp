@@ -83,7 +83,10 @@ std::int64_t RateController::minimum_picture_bits() const {
 
 int RateController::coarser_qscale(int quantiser_scale) const {
   const int code = nearest_quantiser_scale_code(quantiser_scale, nonlinear_);
-  const int coarser = std::min(31, std::max(code + 1, code * 3 / 2));
+  int coarser = std::min(31, std::max(code + 1, code * 3 / 2));
+  // With the step limit the re-code stays within it too: a picture with less coded (or a
+  // repeat) is the lesser evil for a live stream than a qscale that jumps.
+  if (max_qscale_step_ > 0 && last_code_ > 0) coarser = std::min(coarser, std::max(code, last_code_ + max_qscale_step_));
   return std::max(quantiser_scale, snap(quantiser_scale_from_code(coarser, nonlinear_)));
 }
 

@@ -38,7 +38,8 @@ class RateController {
   double vbv_fullness() const { return fullness_before_removal_; }
   // Bits the next picture needs at least so the buffer does not overflow afterwards.
   std::int64_t minimum_picture_bits() const;
-  // Larger legal quantiser_scale for a re-code after an underflow would have happened.
+  // Larger legal quantiser_scale for a re-code after an underflow would have happened (within
+  // max_qscale_step of the last picture's; the same scale when there is none).
   int coarser_qscale(int quantiser_scale) const;
 
   // Accounts a coded picture (its final size, including the `stuffing` bits in it).
