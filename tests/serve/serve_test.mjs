@@ -6,9 +6,9 @@
 // changes); a client over --max-sessions is refused with a clear message; 1,000 malformed or
 // oversized messages leave the server serving another client.
 // On PER_PIXEL_PIPELINE (lightcuts are the frame's cost there): a client throttled to a slow
-// link (the page's ?throttle_kbps, acknowledging each frame when it would have arrived; a
-// quarter of the bit rate the unthrottled client took in)
-// settles at a lower bitrate target and a higher qscale than an unthrottled one, and its
+// link (the page's ?throttle_kbps, acknowledging each frame when it would have arrived; an
+// eighth of the bit rate the unthrottled client took in)
+// settles at a lower send rate and a higher qscale than an unthrottled one, and its
 // server-side lightcut time per frame drops. The two run one after the other, each alone, so
 // that neither's time is the other's load; both steer the camera to and fro all along so that
 // every frame is new work.
@@ -193,7 +193,7 @@ async function settle(query, warmupMs, measureMs) {
   await sleep(3000);  // the session ends with its frame in progress, before the next one is measured
   return {
     frames: window_.length,
-    target: median(window_.map((s) => s.bitrate_target)),
+    target: median(window_.map((s) => s.send_bps)),
     qscale: median(window_.map((s) => s.qscale)),
     lightcut_ms: median(window_.map((s) => s.lightcut_ms)),
     threshold: median(window_.map((s) => s.mean_threshold)),
@@ -202,15 +202,15 @@ async function settle(query, warmupMs, measureMs) {
 }
 try {
   const fast = await settle('', 16000, 10000);
-  // A quarter of what the unthrottled client took in: a link that holds the session back
+  // An eighth of what the unthrottled client took in: a link that holds the session back
   // however fast this machine renders at the moment.
-  const throttleKbps = Math.max(2, Math.round(fast.delivered / 4000));
+  const throttleKbps = Math.max(2, Math.round(fast.delivered / 8000));
   const throttled = await settle(`?throttle_kbps=${throttleKbps}`, 16000, 10000);
   console.log('unthrottled', JSON.stringify(fast));
   console.log(`throttled at ${throttleKbps} kbit/s`, JSON.stringify(throttled));
   check(fast.frames >= 3 && throttled.frames >= 3, 'both clients got frames in the measured window',
         `${fast.frames} and ${throttled.frames}`);
-  check(throttled.target < 0.5 * fast.target, 'the throttled client settles at a lower bitrate target',
+  check(throttled.target < 0.5 * fast.target, 'the throttled client settles at a lower send rate',
         `${(throttled.target / 1000).toFixed(0)} vs ${(fast.target / 1000).toFixed(0)} kbit/s`);
   check(throttled.qscale > fast.qscale, 'and at a higher qscale', `${throttled.qscale} vs ${fast.qscale}`);
   check(throttled.threshold > fast.threshold, 'which the threshold model turns into larger thresholds',

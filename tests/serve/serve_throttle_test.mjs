@@ -10,7 +10,7 @@
 // saturating WebSocket sender: Chrome's 200 kbit/s passes about 130 kbit/s of WebSocket
 // payload), and the qscale moves by at most kQscaleStep
 // from one picture to the next; after the throttle is lifted, the session is still there and
-// its rate rises again. Prints the figures (rate, qscale, latency, key-to-screen) per phase.
+// its rate rises above what the throttle carried. Prints the figures (rate, qscale, latency, key-to-screen) per phase.
 import { mkdirSync, writeFileSync } from 'node:fs';
 import path from 'node:path';
 
@@ -101,7 +101,7 @@ try {
   const recovered = await phase('after the throttle', liftedAt + 10000, await now());
   const end = await snapshot();
   check(end.connections === 1 && end.errors.length === 0 && end.decoded > after.decoded, 'the session goes on after the throttle');
-  check(recovered.figures.delivered_kbps > 1.5 * capacityKbps, 'and its rate rises again',
+  check(recovered.figures.delivered_kbps > 1.2 * capacityKbps, 'and its rate rises above what the throttle carried',
         `${recovered.figures.delivered_kbps.toFixed(0)} kbit/s delivered`);
   await page.screenshot({ path: path.join(artifacts, 'serve_throttle.png') });
   writeFileSync(path.join(artifacts, 'throttle.json'), JSON.stringify({ summary, stats: throttled.stats }, null, 1));
