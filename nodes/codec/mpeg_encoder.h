@@ -56,6 +56,11 @@ struct EncoderSettings {
   std::vector<std::int64_t> bitrate_schedule;
   int min_qscale = 1;    // CBR clamp (snapped to legal values)
   int max_qscale = 112;
+  // CBR: the most quantiser_scale_code may change from one coded picture to the next (0: no
+  // limit); a picture the VBV cannot hold within it is coded with less, or repeated. For live
+  // streams, whose target follows the network: without it a target that halves doubles the
+  // qscale at once (quality pumping).
+  int max_qscale_step = 0;
 
   int motion_candidates = 5;      // candidate vectors evaluated per macroblock and reference
   bool half_pel_refinement = true;
@@ -104,6 +109,8 @@ struct EncoderStatistics {
   std::int64_t bidirectional_macroblocks = 0;
   std::int64_t skipped_macroblocks = 0;
   std::int64_t reencoded_pictures = 0;  // CBR pictures re-coded to keep the VBV from underflowing
+  std::int64_t repeated_pictures = 0;   // CBR pictures coded as a repeat of their reference (nothing more fitted)
+  std::int64_t vbv_underflows = 0;      // CBR pictures that did not fit even as a repeat (sent all the same)
   std::int64_t stuffing_bytes = 0;      // CBR stuffing that kept the VBV from overflowing
   std::vector<double> vbv_fullness_before_removal;  // bits, per coded picture (CBR)
   std::vector<std::int64_t> picture_bits;           // per coded picture
