@@ -68,8 +68,8 @@ std::filesystem::path default_groundtruth(const std::filesystem::path& pipeline)
     if (dash == std::string::npos) break;
     prefix.resize(dash);
   }
-  throw std::runtime_error(fmt::format("no <scene>-groundtruth.yaml beside {}; name one with --groundtruth",
-                                       pipeline.string()));
+  throw command_line_error(
+      fmt::format("no <scene>-groundtruth.yaml beside {}; name one with --groundtruth", pipeline.string()));
 }
 
 std::string encoder_instance(const std::filesystem::path& pipeline) {
@@ -113,7 +113,9 @@ RunMeasurement run_and_read(const std::filesystem::path& pipeline, std::optional
 
 Comparison run_comparison(const CompareOptions& options) {
   if (options.pipelines.empty()) throw std::runtime_error("compare needs at least one pipeline");
-  const std::filesystem::path truth_file = options.groundtruth.value_or(default_groundtruth(options.pipelines.front()));
+  // Not value_or: its argument is evaluated first, and the default throws where none exists.
+  const std::filesystem::path truth_file =
+      options.groundtruth ? *options.groundtruth : default_groundtruth(options.pipelines.front());
   std::vector<std::optional<int>> qscales;
   for (int q : options.qscales) qscales.emplace_back(q);
   if (qscales.empty()) qscales.emplace_back(std::nullopt);
@@ -223,8 +225,7 @@ int compare_command(const CompareOptions& options) {
   } else {
     fmt::print("{}", format_table(all));
     fmt::print("against {} ({}); report: {}\n", comparison.truths.front().pipeline,
-               options.groundtruth ? options.groundtruth->string() : default_groundtruth(options.pipelines.front()).string(),
-               comparison.report.string());
+               comparison.truths.front().pipeline_file.string(), comparison.report.string());
   }
   std::ofstream csv(options.out / "compare.csv");
   csv << format_csv(all);

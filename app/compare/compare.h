@@ -32,7 +32,7 @@ struct Comparison {
 };
 
 // <dir>/<scene>-groundtruth.yaml for <dir>/<scene>[-variant].yaml, trying the longest
-// prefix first; throws std::runtime_error when none exists.
+// prefix first; throws graph::PipelineError (an invalid command line) when none exists.
 std::filesystem::path default_groundtruth(const std::filesystem::path& pipeline);
 
 // The encoder instance (mpeg_encode or ffmpeg_encode) of a pipeline file, "" if none.

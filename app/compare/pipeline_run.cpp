@@ -16,12 +16,6 @@
 namespace r2m::app {
 namespace {
 
-graph::PipelineError command_line_error(const std::string& message) {
-  graph::Diagnostics diagnostics;
-  diagnostics.error({"<command line>", 0, 0}, message);
-  return graph::PipelineError(std::move(diagnostics));
-}
-
 class ProgressLine {
  public:
   explicit ProgressLine(bool quiet) : quiet_(quiet), terminal_(isatty(fileno(stderr)) != 0) {}
@@ -62,6 +56,12 @@ void write_distribution(const std::filesystem::path& path, const graph::Cluster&
 }
 
 }  // namespace
+
+graph::PipelineError command_line_error(const std::string& message) {
+  graph::Diagnostics diagnostics;
+  diagnostics.error({"<command line>", 0, 0}, message);
+  return graph::PipelineError(std::move(diagnostics));
+}
 
 graph::Pipeline load_pipeline(const LoadRequest& request) {
   graph::PipelineLoader loader(nodes::registry());

@@ -23,6 +23,10 @@ struct LoadRequest {
   std::optional<int> frames_in_flight;  // overrides max_frames_in_flight
 };
 
+// An invalid command line, thrown as the loader throws an invalid pipeline, so that every verb
+// exits with exit_invalid for it.
+graph::PipelineError command_line_error(const std::string& message);
+
 // Parse, create, apply parameters, link, validate (stages 1-5); throws graph::PipelineError.
 graph::Pipeline load_pipeline(const LoadRequest& request);
 
