@@ -1,7 +1,7 @@
 add_subdirectory(serve)
 add_subdirectory(compare)
 add_subdirectory(distributed)
-add_executable(r2m main.cpp)
+add_executable(r2m main.cpp option_checks.cpp)
 target_link_libraries(r2m PRIVATE r2m_app r2m_nodes r2m_serve CLI11::CLI11)
 if(TARGET r2m_distributed)
   target_link_libraries(r2m PRIVATE r2m_distributed)

@@ -1,5 +1,6 @@
 // r2m: the command-line program. Verbs: run, compare, bench, validate, nodes, graph, serve (and,
-// through the ./r2m script, test). Exit codes: 0 success, 1 a run failed, 2 invalid pipeline or scene.
+// through the ./r2m script, test). Exit codes: 0 success, 1 a run failed, 2 invalid pipeline, scene or
+// command line.
 
 #include <cstdio>
 #include <filesystem>
@@ -9,11 +10,13 @@
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <spdlog/spdlog.h>
 
 #include "app/compare/bench.h"
 #include "app/compare/compare.h"
 #include "app/compare/pipeline_run.h"
+#include "app/option_checks.h"
 #include "app/serve/server.h"
 #include "graph/pipeline.h"
 #include "nodes/all_nodes.h"
@@ -30,27 +33,6 @@ using app::exit_invalid;
 using app::LoadRequest;
 
 graph::Pipeline load(const LoadRequest& request) { return app::load_pipeline(request); }
-
-std::vector<int> parse_qscales(const std::string& text) {
-  std::vector<int> qscales;
-  std::size_t at = 0;
-  while (at <= text.size() && !text.empty()) {
-    const std::size_t comma = std::min(text.find(',', at), text.size());
-    const std::string item = text.substr(at, comma - at);
-    std::size_t used = 0;
-    int value = 0;
-    try {
-      value = std::stoi(item, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used == 0 || used != item.size() || value < 1 || value > 112)
-      throw std::runtime_error(fmt::format("--qscale {}: expects a comma-separated list of 1..112", text));
-    qscales.push_back(value);
-    at = comma + 1;
-  }
-  return qscales;
-}
 
 std::string parameter_range(const graph::ParamSpec& p) {
   if (p.kind == graph::ParamKind::choice) {
@@ -133,8 +115,10 @@ int main(int argc, char** argv) {
     fmt::print(stderr, "r2m: error: {}\n", e.what());
     return exit_failed;
   }
+  // Named, or the usage lines would show the path the program was started from.
   CLI::App app{"render2mpeg: renders animated scenes with global illumination and encodes them to MPEG video as one "
-               "coupled pipeline"};
+               "coupled pipeline",
+               "r2m"};
   app.require_subcommand(1);
   spdlog::set_pattern("%^%l%$: %v");
 
@@ -143,17 +127,20 @@ int main(int argc, char** argv) {
   int frames_in_flight = 0;
   auto* run = app.add_subcommand("run", "render and encode a pipeline");
   run->add_option("pipeline", run_request.load.file, "pipeline YAML")->required()->check(CLI::ExistingFile);
-  run->add_option("--frames", frames, "render only this many frames (from the first)")->check(CLI::PositiveNumber);
+  run->add_option("--frames", frames, "render only this many frames (from the first)")->check(app::at_least(1));
   run->add_option("--out", run_request.out, "output directory (default out/<pipeline>)");
-  run->add_option("--resolution", run_request.load.resolution, "override the pipeline's resolution, WxH");
-  run->add_option("--set", run_request.load.sets, "override a parameter: node.parameter=value (repeatable)");
-  run->add_option("--threads", run_request.threads, "worker threads (default: all cores)")
-      ->check(CLI::NonNegativeNumber);
+  run->add_option("--resolution", run_request.load.resolution,
+                  "override the pipeline's resolution (multiples of 16, 16..8192)")
+      ->check(app::resolution());
+  run->add_option("--set", run_request.load.sets, "override a parameter: node.parameter=value (repeatable)")
+      ->check(app::parameter_override());
+  run->add_option("--threads", run_request.threads, "worker threads (default: all cores)")->check(app::at_least(0));
   run->add_option("--frames-in-flight", frames_in_flight, "override the pipeline's max_frames_in_flight")
-      ->check(CLI::PositiveNumber);
+      ->check(app::between(1, 64));
   run->add_flag("--save-frames", run_request.save_frames, "write the displayed frames as frames/NNNN.png");
   run->add_option("--dump", run_request.dumps, "extra outputs: aux (PFM buffers), maps (false-colour PNGs)")
-      ->delimiter(',');
+      ->delimiter(',')
+      ->check(CLI::IsMember({"aux", "maps"}));
   run->add_flag("--quiet", run_request.quiet, "no progress line or summary");
   std::string balance = "cost";
   run->add_option("--balance", balance,
@@ -162,19 +149,23 @@ int main(int argc, char** argv) {
       ->capture_default_str();
 
   app::CompareOptions compare_options;
-  std::string qscale_list;
   int compare_frames = 0;
   auto* compare = app.add_subcommand("compare", "run pipelines against the ground truth; table and report.html");
   compare->add_option("pipelines", compare_options.pipelines, "pipeline YAML files")->required()->check(CLI::ExistingFile);
   compare->add_option("--groundtruth", compare_options.groundtruth,
                       "ground-truth pipeline (default: <scene>-groundtruth.yaml beside the first)")
       ->check(CLI::ExistingFile);
-  compare->add_option("--qscale", qscale_list, "encoder qscales to run each pipeline at, e.g. 2,16,48");
-  compare->add_option("--frames", compare_frames, "render only this many frames")->check(CLI::PositiveNumber);
-  compare->add_option("--resolution", compare_options.resolution, "override the resolution, WxH");
-  compare->add_option("--set", compare_options.sets, "override a parameter in every run: node.parameter=value");
+  compare->add_option("--qscale", compare_options.qscales, "encoder qscales to run each pipeline at, e.g. 2,16,48")
+      ->delimiter(',')
+      ->check(app::between(1, 112));
+  compare->add_option("--frames", compare_frames, "render only this many frames")->check(app::at_least(1));
+  compare->add_option("--resolution", compare_options.resolution,
+                      "override the resolution (multiples of 16, 16..8192)")
+      ->check(app::resolution());
+  compare->add_option("--set", compare_options.sets, "override a parameter in every run: node.parameter=value")
+      ->check(app::parameter_override());
   compare->add_option("--threads", compare_options.threads, "worker threads (default: all cores)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(app::at_least(0));
   compare->add_option("--out", compare_options.out, "output directory (default out/compare)");
   compare->add_option("--format", compare_options.format, "table, csv or md")
       ->check(CLI::IsMember({"table", "csv", "md"}));
@@ -188,16 +179,17 @@ int main(int argc, char** argv) {
   bench->add_option("--out", bench_options.out, "output directory (default out/bench)");
   bench->add_option("--pipelines", bench_options.pipelines, "folder of the scene pipelines (default pipelines)")
       ->check(CLI::ExistingDirectory);
-  bench->add_option("--frames", bench_frames, "frames per run")->check(CLI::PositiveNumber);
-  bench->add_option("--resolution", bench_options.resolution, "resolution of every run, WxH");
-  bench->add_option("--threads", bench_options.threads, "worker threads (default: all cores)")
-      ->check(CLI::NonNegativeNumber);
+  bench->add_option("--frames", bench_frames, "frames per run")->check(app::at_least(1));
+  bench->add_option("--resolution", bench_options.resolution, "resolution of every run (multiples of 16, 16..8192)")
+      ->check(app::resolution());
+  bench->add_option("--threads", bench_options.threads, "worker threads (default: all cores)")->check(app::at_least(0));
 
   std::vector<std::filesystem::path> validate_files;
   std::vector<std::string> validate_sets;
   auto* validate = app.add_subcommand("validate", "check pipelines without running them (exit 2 if invalid)");
   validate->add_option("pipelines", validate_files, "pipeline YAML files")->required();
-  validate->add_option("--set", validate_sets, "override a parameter: node.parameter=value");
+  validate->add_option("--set", validate_sets, "override a parameter: node.parameter=value")
+      ->check(app::parameter_override());
 
   std::string only_type;
   bool markdown = false;
@@ -216,20 +208,40 @@ int main(int argc, char** argv) {
   serve_command->add_option("pipeline", serve_options.pipeline, "streaming pipeline YAML (with a stream_sink)")
       ->required()
       ->check(CLI::ExistingFile);
-  serve_command->add_option("--port", serve_options.port, "TCP port (0: any free one)")->capture_default_str();
+  serve_command->add_option("--port", serve_options.port, "TCP port (0: any free one)")
+      ->check(app::between(0, 65535))
+      ->capture_default_str();
   serve_command->add_option("--bind", serve_options.bind, "address to listen on")->capture_default_str();
   serve_command->add_option("--max-sessions", serve_options.max_sessions, "clients served at once; more are refused")
-      ->check(CLI::PositiveNumber)
+      ->check(app::at_least(1))
       ->capture_default_str();
   serve_command->add_option("--token", serve_options.token, "require ?token=T on the page and the WebSocket");
-  serve_command->add_option("--resolution", serve_resolution, "override the pipeline's resolution, WxH");
-  serve_command->add_option("--threads", serve_options.threads, "worker threads (default: all cores)");
+  serve_command->add_option("--resolution", serve_resolution,
+                            "override the pipeline's resolution (multiples of 16, 16..8192)")
+      ->check(app::resolution());
+  serve_command->add_option("--threads", serve_options.threads, "worker threads (default: all cores)")
+      ->check(app::at_least(0));
   serve_command->add_option("--web-root", serve_options.web_root, "folder with index.html, app.js, node_modules");
 
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // Help is a ParseError that succeeds; CLI11's own codes for the others (105 for a failed
+    // check) would tell a script nothing that exit_invalid does not.
+    if (e.get_exit_code() == static_cast<int>(CLI::ExitCodes::Success)) return app.exit(e);
+    const std::vector<CLI::App*> given = app.get_subcommands();
+    std::string message = e.what();
+    if (given.empty() && dynamic_cast<const CLI::RequiredError*>(&e)) {
+      // CLI11 says "A subcommand is required" for a missing verb and a misspelt one alike.
+      std::vector<std::string> names;
+      for (const CLI::App* verb : app.get_subcommands([](CLI::App*) { return true; }))
+        names.push_back(verb->get_name());
+      const std::string verbs = fmt::format("{} or {}", fmt::join(names.begin(), names.end() - 1, ", "), names.back());
+      message = argc > 1 && argv[1][0] != '-' ? fmt::format("'{}' is not a verb; the verbs are {}", argv[1], verbs)
+                                              : fmt::format("a verb is required: {}", verbs);
+    }
+    fmt::print(stderr, "r2m{}: error: {}\n", given.empty() ? "" : " " + given.front()->get_name(), message);
+    return exit_invalid;
   }
 
   try {
@@ -242,7 +254,6 @@ int main(int argc, char** argv) {
     }
     if (*compare) {
       if (compare_frames > 0) compare_options.frames = compare_frames;
-      compare_options.qscales = parse_qscales(qscale_list);
       return app::compare_command(compare_options);
     }
     if (*bench) {
@@ -250,10 +261,9 @@ int main(int argc, char** argv) {
       return app::bench_command(bench_options);
     }
     if (*serve_command) {
-      if (!serve_resolution.empty() &&
-          std::sscanf(serve_resolution.c_str(), "%dx%d", &serve_options.width, &serve_options.height) != 2) {
-        fmt::print(stderr, "r2m: --resolution expects WxH\n");
-        return exit_invalid;
+      if (const std::optional<app::Resolution> resolution = app::parse_resolution(serve_resolution)) {
+        serve_options.width = resolution->width;
+        serve_options.height = resolution->height;
       }
       return serve::run_server(serve_options);
     }
@@ -273,7 +283,7 @@ int main(int argc, char** argv) {
     }
     if (*catalogue) {
       if (!only_type.empty() && nodes::registry().find(only_type) == nullptr) {
-        fmt::print(stderr, "r2m: no node type '{}'\n", only_type);
+        fmt::print(stderr, "r2m nodes: error: no node type '{}'; r2m nodes lists them\n", only_type);
         return exit_invalid;
       }
       print_catalogue(only_type, markdown);

@@ -88,7 +88,7 @@ RunMeasurement run_and_read(const std::filesystem::path& pipeline, std::optional
   if (qscale) {
     const std::string encoder = encoder_instance(pipeline);
     if (encoder.empty())
-      throw std::runtime_error(fmt::format("{}: --qscale needs an mpeg_encode or ffmpeg_encode node", pipeline.string()));
+      throw command_line_error(fmt::format("{}: --qscale needs an mpeg_encode or ffmpeg_encode node", pipeline.string()));
     request.load.sets.push_back(fmt::format("{}.qscale={}", encoder, *qscale));
   }
   request.out = directory;
@@ -211,7 +211,7 @@ std::string format_markdown(const std::vector<RunMeasurement>& runs) {
 
 int compare_command(const CompareOptions& options) {
   if (options.format != "table" && options.format != "csv" && options.format != "md")
-    throw std::runtime_error(fmt::format("--format takes table, csv or md, not '{}'", options.format));
+    throw command_line_error(fmt::format("--format takes table, csv or md, not '{}'", options.format));
   // Per-run loader notes and asset warnings (scene statistics, .mtl quirks) would bury the table.
   if (options.quiet) spdlog::set_level(spdlog::level::err);
   Comparison comparison = run_comparison(options);

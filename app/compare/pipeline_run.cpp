@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <charconv>
 #include <chrono>
 #include <cstdio>
 
@@ -63,6 +64,22 @@ graph::PipelineError command_line_error(const std::string& message) {
   return graph::PipelineError(std::move(diagnostics));
 }
 
+std::optional<Resolution> parse_resolution(const std::string& text) {
+  const std::size_t x = text.find('x');
+  if (x == std::string::npos) return std::nullopt;
+  auto dimension = [](std::string_view digits) -> std::optional<int> {
+    int value = 0;
+    const auto [end, error] = std::from_chars(digits.data(), digits.data() + digits.size(), value);
+    if (error != std::errc() || end != digits.data() + digits.size()) return std::nullopt;
+    if (value < 16 || value > 8192 || value % 16 != 0) return std::nullopt;
+    return value;
+  };
+  const std::string_view all(text);
+  const std::optional<int> width = dimension(all.substr(0, x)), height = dimension(all.substr(x + 1));
+  if (!width || !height) return std::nullopt;
+  return Resolution{*width, *height};
+}
+
 graph::Pipeline load_pipeline(const LoadRequest& request) {
   graph::PipelineLoader loader(nodes::registry());
   graph::Diagnostics diagnostics;
@@ -75,14 +92,13 @@ graph::Pipeline load_pipeline(const LoadRequest& request) {
     pipeline.info.max_frames_in_flight = *request.frames_in_flight;
   }
   if (!request.resolution.empty()) {
-    int width = 0, height = 0;
-    if (std::sscanf(request.resolution.c_str(), "%dx%d", &width, &height) != 2 || width < 16 || height < 16 ||
-        width % 16 != 0 || height % 16 != 0 || width > 8192 || height > 8192)
+    if (const std::optional<Resolution> resolution = parse_resolution(request.resolution)) {
+      pipeline.info.width = resolution->width;
+      pipeline.info.height = resolution->height;
+    } else {
       diagnostics.error({"<command line>", 0, 0},
-                        fmt::format("--resolution {}: expects WxH, multiples of 16 between 16 and 8192",
-                                    request.resolution));
-    pipeline.info.width = width;
-    pipeline.info.height = height;
+                        fmt::format("--resolution {}: expects {}", request.resolution, resolution_range));
+    }
   }
   std::vector<graph::ParameterOverride> overrides;
   for (const std::string& text : request.sets) {

@@ -23,6 +23,16 @@ struct LoadRequest {
   std::optional<int> frames_in_flight;  // overrides max_frames_in_flight
 };
 
+// What `--resolution` accepts: the encoders code whole macroblocks, and 8192 bounds the
+// buffers a typo could ask for.
+inline constexpr const char* resolution_range = "WxH, multiples of 16 between 16 and 8192";
+struct Resolution {
+  int width = 0;
+  int height = 0;
+};
+// "WxH" within resolution_range, or nullopt.
+std::optional<Resolution> parse_resolution(const std::string& text);
+
 // An invalid command line, thrown as the loader throws an invalid pipeline, so that every verb
 // exits with exit_invalid for it.
 graph::PipelineError command_line_error(const std::string& message);
