@@ -162,8 +162,10 @@ int main(int argc, char** argv) {
   compare->add_option("--resolution", compare_options.resolution,
                       "override the resolution (multiples of 16, 16..8192)")
       ->check(app::resolution());
-  compare->add_option("--set", compare_options.sets, "override a parameter in every run: node.parameter=value")
-      ->check(app::parameter_override());
+  compare->add_option("--set", compare_options.sets,
+                      "override a parameter: node.parameter=value in every run, the ground truth too, or "
+                      "PIPELINE:node.parameter=value in the runs of one pipeline (its file's stem or path)")
+      ->check(app::scoped_parameter_override());
   compare->add_option("--threads", compare_options.threads, "worker threads (default: all cores)")
       ->check(app::at_least(0));
   compare->add_option("--out", compare_options.out, "output directory (default out/compare)");

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include "app/compare/pipeline_run.h"
+#include "app/compare/scoped_override.h"
 #include "graph/pipeline.h"
 
 namespace r2m::app {
@@ -56,6 +57,19 @@ CLI::Validator parameter_override() {
         return "";
       },
       "NODE.PARAMETER=VALUE");
+}
+
+CLI::Validator scoped_parameter_override() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        try {
+          parse_scoped_override(text);
+        } catch (const std::invalid_argument& e) {
+          return e.what();
+        }
+        return "";
+      },
+      "[PIPELINE:]NODE.PARAMETER=VALUE");
 }
 
 }  // namespace r2m::app

@@ -19,4 +19,7 @@ CLI::Validator resolution();
 // `--set node.parameter=value`.
 CLI::Validator parameter_override();
 
+// compare's `--set [PIPELINE:]node.parameter=value`.
+CLI::Validator scoped_parameter_override();
+
 }  // namespace r2m::app

@@ -5,10 +5,12 @@
 #include <stdexcept>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <spdlog/spdlog.h>
 
 #include "app/compare/pipeline_run.h"
 #include "app/compare/report.h"
+#include "app/compare/scoped_override.h"
 
 namespace r2m::app {
 namespace {
@@ -76,21 +78,33 @@ std::string encoder_instance(const std::filesystem::path& pipeline) {
   return find_instance_of_type(pipeline, {"mpeg_encode", "ffmpeg_encode"});
 }
 
+namespace {
+
+LoadRequest run_load_request(const std::filesystem::path& pipeline, std::optional<int> qscale,
+                             const std::vector<std::string>& extra_sets, std::optional<int> frames,
+                             const std::string& resolution) {
+  LoadRequest load;
+  load.file = pipeline;
+  load.sets = extra_sets;
+  load.frames = frames;
+  load.resolution = resolution;
+  if (qscale) {
+    const std::string encoder = encoder_instance(pipeline);
+    if (encoder.empty())
+      throw command_line_error(fmt::format("{}: --qscale needs an mpeg_encode or ffmpeg_encode node", pipeline.string()));
+    load.sets.push_back(fmt::format("{}.qscale={}", encoder, *qscale));
+  }
+  return load;
+}
+
+}  // namespace
+
 RunMeasurement run_and_read(const std::filesystem::path& pipeline, std::optional<int> qscale,
                             const std::vector<std::string>& extra_sets, std::optional<int> frames,
                             const std::string& resolution, int threads, const std::filesystem::path& directory,
                             bool quiet) {
   RunRequest request;
-  request.load.file = pipeline;
-  request.load.sets = extra_sets;
-  request.load.frames = frames;
-  request.load.resolution = resolution;
-  if (qscale) {
-    const std::string encoder = encoder_instance(pipeline);
-    if (encoder.empty())
-      throw command_line_error(fmt::format("{}: --qscale needs an mpeg_encode or ffmpeg_encode node", pipeline.string()));
-    request.load.sets.push_back(fmt::format("{}.qscale={}", encoder, *qscale));
-  }
+  request.load = run_load_request(pipeline, qscale, extra_sets, frames, resolution);
   request.out = directory;
   request.threads = threads;
   request.save_frames = true;
@@ -111,25 +125,106 @@ RunMeasurement run_and_read(const std::filesystem::path& pipeline, std::optional
   return run;
 }
 
-Comparison run_comparison(const CompareOptions& options) {
-  if (options.pipelines.empty()) throw std::runtime_error("compare needs at least one pipeline");
+namespace {
+
+// One pipeline file of a comparison and the overrides its runs take (one run per qscale).
+struct CompareRun {
+  std::filesystem::path file;
+  bool groundtruth = false;
+  std::vector<std::string> sets;
+  bool unscoped_sets = false;  // some of `sets` are unscoped; its load errors then suggest scoping them
+};
+
+struct Plan {
+  std::vector<CompareRun> runs;    // the ground truth first
+  std::vector<std::string> notes;  // which runs took each override
+};
+
+Plan plan_runs(const CompareOptions& options) {
+  if (options.pipelines.empty()) throw command_line_error("compare needs at least one pipeline");
+  Plan plan;
+  std::vector<CompareRun>& runs = plan.runs;
   // Not value_or: its argument is evaluated first, and the default throws where none exists.
-  const std::filesystem::path truth_file =
-      options.groundtruth ? *options.groundtruth : default_groundtruth(options.pipelines.front());
-  std::vector<std::optional<int>> qscales;
-  for (int q : options.qscales) qscales.emplace_back(q);
+  runs.push_back({.file = options.groundtruth ? *options.groundtruth : default_groundtruth(options.pipelines.front()),
+                  .groundtruth = true});
+  for (const std::filesystem::path& file : options.pipelines) runs.push_back({.file = file});
+
+  for (const std::string& text : options.sets) {
+    ScopedOverride override;
+    try {
+      override = parse_scoped_override(text);
+    } catch (const std::invalid_argument& e) {
+      throw command_line_error(fmt::format("--set: {}", e.what()));
+    }
+    std::vector<std::string> takers;
+    for (CompareRun& run : runs) {
+      if (!applies_to(override, run.file)) continue;
+      run.sets.push_back(override.set);
+      if (override.scope.empty()) run.unscoped_sets = true;
+      takers.push_back(fmt::format("{}{}", run.file.string(), run.groundtruth ? " (the ground truth)" : ""));
+    }
+    if (takers.empty()) {
+      std::vector<std::string> names;
+      for (const CompareRun& run : runs) names.push_back(run.file.stem().string());
+      throw command_line_error(fmt::format("--set {}: no run of a pipeline '{}'; the runs are {}", text, override.scope,
+                                           fmt::join(names, ", ")));
+    }
+    plan.notes.push_back(fmt::format("compare: --set {} applies to {}{}", text,
+                                     override.scope.empty() ? "every run: " : "the runs of ", fmt::join(takers, ", ")));
+  }
+  return plan;
+}
+
+void check_runs(const std::vector<CompareRun>& runs, const CompareOptions& options) {
+  std::vector<std::optional<int>> qscales(options.qscales.begin(), options.qscales.end());
+  if (qscales.empty()) qscales.emplace_back(std::nullopt);
+  for (const CompareRun& run : runs) {
+    for (const std::optional<int>& q : qscales) {
+      try {
+        load_pipeline(run_load_request(run.file, q, run.sets, options.frames, options.resolution));
+      } catch (const graph::PipelineError& e) {
+        // The command line's problems carry no file of their own: name the run they broke.
+        graph::Diagnostics named;
+        for (graph::Diagnostic d : e.diagnostics().items()) {
+          if (d.where.file == "<command line>")
+            d.message = fmt::format("in the run of {}{}: {}{}", run.file.string(),
+                                    run.groundtruth ? " (the ground truth)" : "", d.message,
+                                    run.unscoped_sets ? "; an unscoped --set reaches every run, "
+                                                        "--set PIPELINE:node.parameter=value only PIPELINE's"
+                                                      : "");
+          named.error(d.where, d.message);
+        }
+        throw graph::PipelineError(std::move(named));
+      }
+    }
+  }
+}
+
+}  // namespace
+
+Comparison run_comparison(const CompareOptions& options) {
+  const Plan plan = plan_runs(options);
+  // Every run loads before the first renders: a typo found after the ground truth's minutes
+  // of brute force would waste them.
+  check_runs(plan.runs, options);
+  // Said even when quiet: an override that the ground truth took changes what every run is
+  // measured against.
+  for (const std::string& note : plan.notes) fmt::print(stderr, "{}\n", note);
+  const CompareRun& truth_run = plan.runs.front();
+  std::vector<std::optional<int>> qscales(options.qscales.begin(), options.qscales.end());
   if (qscales.empty()) qscales.emplace_back(std::nullopt);
 
   Comparison comparison;
   std::vector<std::vector<RunMeasurement>> by_pipeline(options.pipelines.size());
   for (const std::optional<int>& q : qscales) {
     const std::string suffix = q ? fmt::format("q{}", *q) : "own";
-    RunMeasurement truth = run_and_read(truth_file, q, options.sets, options.frames, options.resolution,
+    RunMeasurement truth = run_and_read(truth_run.file, q, truth_run.sets, options.frames, options.resolution,
                                         options.threads, options.out / "groundtruth" / suffix, options.quiet);
     for (std::size_t p = 0; p < options.pipelines.size(); ++p) {
+      const CompareRun& planned = plan.runs[p + 1];
       const std::filesystem::path directory =
-          options.out / fmt::format("{}-{}", p, options.pipelines[p].stem().string()) / suffix;
-      RunMeasurement run = run_and_read(options.pipelines[p], q, options.sets, options.frames, options.resolution,
+          options.out / fmt::format("{}-{}", p, planned.file.stem().string()) / suffix;
+      RunMeasurement run = run_and_read(planned.file, q, planned.sets, options.frames, options.resolution,
                                         options.threads, directory, options.quiet);
       measure_against(run, truth);
       by_pipeline[p].push_back(std::move(run));

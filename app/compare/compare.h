@@ -18,7 +18,9 @@ struct CompareOptions {
   std::vector<int> qscales;                          // empty: each pipeline's own encoder settings
   std::optional<int> frames;
   std::string resolution;
-  std::vector<std::string> sets;  // applied to every run, the ground truth too
+  // [PIPELINE:]node.parameter=value: unscoped, to every run, the ground truth too; scoped, to
+  // the runs of the pipeline file with that stem or path.
+  std::vector<std::string> sets;
   std::filesystem::path out = "out/compare";
   int threads = 0;
   std::string format = "table";  // table, csv, md

@@ -1,5 +1,6 @@
-// Which runs `r2m compare` makes: a ground truth named with --groundtruth beside a pipeline that
-// has no <scene>-groundtruth.yaml of its own. One frame at 32x32, few photons, of the static
+// Which runs `r2m compare` makes, and with what: a ground truth named with --groundtruth beside
+// a pipeline that has no <scene>-groundtruth.yaml of its own, and --set scoped to one pipeline
+// against unscoped --set, which every run takes. One frame at 32x32, few photons, of the static
 // Cornell box: nothing moves there, so there are no dynamic VPLs, and shading with those aborted
 // in Embree (an invalid shadow ray) in a third of such runs of pipelines/cornell-box.yaml.
 #include <regex>
@@ -23,6 +24,13 @@ std::filesystem::path write_freely_named_pipeline(const std::filesystem::path& f
   return file;
 }
 
+std::vector<int> qscales_of(const std::filesystem::path& run_directory) {
+  const nlohmann::json stats = testing::read_json(run_directory / "stats.json");
+  std::vector<int> qscales;
+  for (const auto& frame : stats.at("frames")) qscales.push_back(frame.at("qscale").get<int>());
+  return qscales;
+}
+
 TEST(CompareGroundtruth, WorksWithPipelinesNamedFreely) {
   testing::TemporaryFolder folder;
   const std::filesystem::path mine = write_freely_named_pipeline(folder.path());
@@ -41,6 +49,34 @@ TEST(CompareGroundtruth, WorksWithPipelinesNamedFreely) {
   EXPECT_NE(unnamed.output.find("no <scene>-groundtruth.yaml beside " + mine.string() + "; name one with --groundtruth"),
             std::string::npos)
       << unnamed.output;
+}
+
+TEST(CompareScopedSet, ChangesOnlyTheRunsItNames) {
+  testing::TemporaryFolder folder;
+  const std::filesystem::path mine = write_freely_named_pipeline(folder.path());
+  const std::filesystem::path out = folder.path() / "out";
+  // By path and by stem; the second is a parameter that the ground truth's brute_force lacks.
+  const testing::CommandResult result = testing::run_r2m(
+      "compare pipelines/cornell-box-static.yaml '" + mine.string() + "' --frames 1 --resolution 32x32 --quiet " +
+      "--set photons.photons=2000 --set '" + mine.string() + ":encode.qscale=30' " +
+      "--set my-test:indirect.strategy=per_pixel --out '" + out.string() + "'");
+  ASSERT_EQ(result.exit_code, 0) << result.output;
+
+  EXPECT_EQ(qscales_of(out / "1-my-test" / "own"), std::vector<int>{30});
+  EXPECT_EQ(qscales_of(out / "0-cornell-box-static" / "own"), std::vector<int>{16});
+  EXPECT_EQ(qscales_of(out / "groundtruth" / "own"), std::vector<int>{16});
+
+  // Each override says which runs took it.
+  EXPECT_NE(result.output.find(
+                "compare: --set photons.photons=2000 applies to every run: "
+                "pipelines/cornell-box-groundtruth.yaml (the ground truth), pipelines/cornell-box-static.yaml, " +
+                mine.string() + "\n"),
+            std::string::npos)
+      << result.output;
+  EXPECT_NE(result.output.find("compare: --set my-test:indirect.strategy=per_pixel applies to the runs of " +
+                               mine.string() + "\n"),
+            std::string::npos)
+      << result.output;
 }
 
 }  // namespace
