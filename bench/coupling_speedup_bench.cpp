@@ -165,7 +165,9 @@ YAML::Node uncoupled_pipeline(const std::string& scene) {
 YAML::Node per_pixel_pipeline(const std::string& scene) {
   YAML::Node pipeline = load_pipeline(scene, scene + "-per-pixel");
   pipeline["nodes"]["indirect"]["strategy"] = "per_pixel";
-  pipeline["edges"].push_back("direct -> indirect.direct");
+  bool counted = false;  // the default pipelines count it already
+  for (const auto& edge : pipeline["edges"]) counted = counted || edge.as<std::string>() == "direct -> indirect.direct";
+  if (!counted) pipeline["edges"].push_back("direct -> indirect.direct");
   return pipeline;
 }
 

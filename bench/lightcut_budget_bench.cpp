@@ -273,7 +273,10 @@ int main(int argc, char** argv) {
     const fs::path reference_yaml = source_dir() / "pipelines" / (scene + "-reference.yaml");
     YAML::Node per_pixel = load_pipeline(scene, scene + "-per-pixel");
     per_pixel["nodes"]["indirect"]["strategy"] = "per_pixel";
-    per_pixel["edges"].push_back("direct -> indirect.direct");
+    // The default pipelines count the direct light in the 2 % fallback already; older ones not.
+    bool counted = false;
+    for (const auto& edge : per_pixel["edges"]) counted = counted || edge.as<std::string>() == "direct -> indirect.direct";
+    if (!counted) per_pixel["edges"].push_back("direct -> indirect.direct");
     const fs::path per_pixel_yaml = write_pipeline(per_pixel, folder);
     for (const std::string& rule : rules) {
       std::string tag = scene + "-" + rule;

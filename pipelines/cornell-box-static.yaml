@@ -1,10 +1,12 @@
 # cornell-box-static: the default coupled pipeline on the static variant of the Cornell box
 # (nothing moves, the camera included). The acceleration update, photons, light tree, eye
-# rays and shading are cached after frame 0 through version-based skipping; the encoder,
-# which keeps state, still codes every frame.
+# rays and direct light are cached after frame 0 through version-based skipping; the indirect
+# light, whose map still changes, shades again only the pixels whose new ΔY their kept cut does
+# not meet; the encoder, which keeps state, still codes every frame.
 # The encoder takes the renderer's exact motion; after each frame dct_threshold turns the
 # encoder's DCT and qscale into per-pixel tolerable errors, which reproject carries along the
-# motion into the next frame, where they stop the irradiance-cache lightcuts.
+# motion into the next frame, where they stop each pixel's lightcut (a pixel whose surface and
+# light did not change, and whose new ΔY its kept cut still meets, is not shaded again).
 pipeline: cornell-box-static
 scene: ../scenes/cornell-box-static.yaml
 frames: 60
@@ -18,7 +20,7 @@ nodes:
   tree:     {type: light_tree_update, build: greedy, swap_ratio: 0.7}
   eye:      {type: eye_rays, mode: packet}
   direct:   {type: direct_light, area_samples: 64}
-  indirect:  {type: cached_indirect, strategy: irradiance_cache, max_cut: 1000}
+  indirect:  {type: cached_indirect, strategy: per_pixel, max_cut: 1000}
   reproject: {type: reproject}
   threshold: {type: dct_threshold, strategy: motion_compensated, gamma: 2.0, blend: 0.5}
   frame:    {type: tonemap, exposure: 1.0, gamma: 2.2}
@@ -35,6 +37,8 @@ edges:
   - eye.gbuffer -> direct, indirect
   - direct -> frame.direct
   - indirect -> frame.indirect
+  # The 2 % fallback (frame 0, disoccluded pixels) is of the whole pixel, direct light included.
+  - direct -> indirect.direct
   - frame -> encode.frame
   - eye.motion -> encode.motion
   - encode.stream -> out

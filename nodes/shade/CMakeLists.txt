@@ -4,6 +4,7 @@ add_library(r2m_shade STATIC
   indirect_lighting.cpp
   tile_lightcut.cpp
   frontier_memory.cpp
+  pixel_reuse.cpp
   irradiance_cache.cpp
   shading_outputs.cpp
   cached_indirect.cpp

@@ -39,13 +39,14 @@
 // | error_scale        | real    | 1.3             | 0.1..100                  | how much looser than the error the bounds are      |
 // | looseness          | real    | 0.5             | 0..1                      | ΔY grows where the bounds are looser still         |
 // | tile               | choice  | 4x4             | 4x4, 8x2, 16x1, 1x1       | pixels cut together (speed only, same image)       |
+// | threshold_share    | real    | 1               | 0..1                      | share of ΔY for these cuts (direct takes the rest) |
 // | min_distance       | real    | 0.01            | 0..1                      | distance clamp, fraction of the scene diagonal     |
 // | shadow_bias        | real    | 1e-4            | 0..0.1                    | ray origin offset, fraction of the scene diagonal  |
 // | accuracy           | real    | 0.1             | 0.01..2                   | Ward's a: record validity (smaller: more records)  |
 // | min_spacing        | real    | 2               | 0.5..256                  | smallest record radius a·R_i, pixels               |
 // | max_spacing        | real    | 32              | 1..1024                   | largest record radius a·R_i, pixels                |
 // | hemisphere_rays    | integer | 64              | 16..1024                  | rays per record for the harmonic mean distance     |
-// | reuse              | boolean | true            |                           | keep records across frames while that is correct   |
+// | reuse              | boolean | true            |                           | keep records / pixels across frames while correct  |
 //
 // Inputs: accel (accel), gbuffer (gbuffer), tree (light_tree), threshold (threshold_map,
 // optional), dynamic_vpls (dynamic_vpls, optional), direct (radiance, optional).
@@ -60,6 +61,8 @@
 //           reproject.map -> indirect.threshold, indirect.radiance -> frame.indirect]
 #include "nodes/shade/cached_indirect.h"
 
+#include <algorithm>
+
 #include <numbers>
 
 #include "graph/node.h"
@@ -68,6 +71,7 @@
 #include "nodes/image/images.h"
 #include "nodes/light/light_payloads.h"
 #include "nodes/shade/frontier_memory.h"
+#include "nodes/shade/pixel_reuse.h"
 #include "nodes/shade/irradiance_cache.h"
 #include "nodes/shade/shading_outputs.h"
 
@@ -84,6 +88,7 @@ class CachedIndirect : public graph::Node {
         error_scale_(static_cast<float>(setup.parameters.real("error_scale"))),
         looseness_(static_cast<float>(setup.parameters.real("looseness"))),
         tile_(tile_named(setup.parameters.string("tile"))),
+        threshold_share_(static_cast<float>(setup.parameters.real("threshold_share"))),
         min_distance_fraction_(static_cast<float>(setup.parameters.real("min_distance"))),
         bias_fraction_(static_cast<float>(setup.parameters.real("shadow_bias"))),
         reuse_(setup.parameters.boolean("reuse")),
@@ -110,6 +115,11 @@ class CachedIndirect : public graph::Node {
                                     .looseness = looseness_};
     const float offset = bias_fraction_ * diagonal;
     const std::vector<float> thresholds = pixel_thresholds_from(map.get(), *gbuffer);
+    // The cuts get this node's share of each ΔY (direct light may take the rest); the dumps
+    // keep the whole ΔY, the pixel's budget that every error is measured against.
+    std::vector<float> shared = thresholds;
+    for (float& t : shared)
+      if (t >= 0.0f) t *= threshold_share_;
 
     auto radiance = std::make_shared<image::RadianceImage>(gbuffer->width, gbuffer->height);
     std::vector<float> cut_sizes(gbuffer->pixel_count(), 0.0f);
@@ -123,12 +133,30 @@ class CachedIndirect : public graph::Node {
       if (per_pixel_) {
         const std::vector<float> guesses = frontiers_.guesses_for(*gbuffer);
         std::vector<float> ratios(gbuffer->pixel_count(), 0.0f);
-        published = lightcut_pixels({accel.get(), gbuffer.get(), tree.get(), lightcut, offset, thresholds,
-                                     direct_pixels, context.band(), tile_, guesses, ratios},
-                                    radiance->pixels, cut_sizes);
+        const std::uint64_t light_version = context.input_version("tree");
+        const std::uint64_t geometry_version = accel->state().geometry_version;
+        // Under a band split, a pixel's kept result is its previous band owner's, and bands move
+        // between frames: one process would reuse what another shades afresh, and the video would
+        // depend on the split. So reuse only when this process shades the whole frame.
+        const bool whole_frame = context.band().clamped(gbuffer->height) == graph::RowBand{0, gbuffer->height};
+        const std::vector<std::uint8_t> reused =
+            reuse_ && whole_frame ? kept_.reusable(*gbuffer, light_version, geometry_version, shared, context.band())
+                                  : std::vector<std::uint8_t>{};
+        std::vector<glm::vec3> before = radiance->pixels;
+        PixelLightcutInputs inputs{accel.get(), gbuffer.get(), tree.get(), lightcut, offset, shared,
+                                   direct_pixels, context.band(), tile_, guesses, ratios};
+        inputs.skip = reused;
+        std::vector<float> meets(gbuffer->pixel_count(), -1.0f);
+        inputs.meets = meets;
+        published = lightcut_pixels(inputs, radiance->pixels, cut_sizes);
+        kept_.apply(reused, radiance->pixels, cut_sizes);
+        context.counter("pixels_reused", static_cast<double>(std::count(reused.begin(), reused.end(), 1)));
+        for (std::size_t i = 0; i < before.size(); ++i) before[i] = radiance->pixels[i] - before[i];
+        kept_.keep(gbuffer, light_version, geometry_version, meets, reused, std::move(before), cut_sizes,
+                   context.band());
         frontiers_.remember(gbuffer, std::move(ratios));
       } else {
-        published = shade_cached(context, *accel, *gbuffer, *tree, lightcut, offset, thresholds, radiance->pixels,
+        published = shade_cached(context, *accel, *gbuffer, *tree, lightcut, offset, shared, radiance->pixels,
                                  cut_sizes);
       }
     }
@@ -187,11 +215,13 @@ class CachedIndirect : public graph::Node {
   float error_scale_;
   float looseness_;
   PixelLightcutInputs::Tile tile_;
+  float threshold_share_;
   float min_distance_fraction_;
   float bias_fraction_;
   bool reuse_;
   IrradianceCache cache_;
   FrontierMemory frontiers_;  // where the per-pixel cuts ended, to start the next frame's there
+  PixelReuse kept_;           // the per-pixel results, for pixels whose light cannot have changed
   bool cache_valid_ = false;
   std::uint64_t tree_version_ = 0;
   std::uint64_t geometry_version_ = 0;
@@ -228,6 +258,8 @@ const graph::NodeDescriptor& cached_indirect_descriptor() {
            error_scale_parameter(),
            looseness_parameter(),
            tile_parameter(),
+           {.name = "threshold_share", .kind = graph::ParamKind::real, .default_value = "1", .min = 0, .max = 1,
+            .doc = "the share of the pixel's ΔY this node's cuts may take (direct_light may take the rest)"},
            {.name = "min_distance", .kind = graph::ParamKind::real, .default_value = "0.01", .min = 0, .max = 1,
             .doc = "distance clamp as a fraction of the scene diagonal"},
            {.name = "shadow_bias", .kind = graph::ParamKind::real, .default_value = "1e-4", .min = 0, .max = 0.1,

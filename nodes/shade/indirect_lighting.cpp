@@ -176,6 +176,7 @@ ShadingStatistics lightcut_pixels(const PixelLightcutInputs& inputs, std::span<g
         radiance[pixel] += cuts.radiance[lane];
         cut_sizes[pixel] = static_cast<float>(cuts.cut_size[lane]);
         if (!inputs.frontiers.empty()) inputs.frontiers[pixel] = cuts.frontier_ratio[lane];
+        if (!inputs.meets.empty()) inputs.meets[pixel] = cuts.meets[lane];
         statistics.cut_size_sum += cuts.cut_size[lane];
         statistics.max_cut_size = std::max(statistics.max_cut_size, cuts.cut_size[lane]);
         neighbour[lane] = cuts.frontier_ratio[lane];
@@ -190,7 +191,7 @@ ShadingStatistics lightcut_pixels(const PixelLightcutInputs& inputs, std::span<g
         for (int y = ty; y < std::min(ty + tile_height, y1); ++y)
           for (int x = tx; x < std::min(tx + tile_width, x1); ++x) {
             const std::size_t pixel = static_cast<std::size_t>(y) * gbuffer.width + x;
-            if (!gbuffer.hit(pixel)) continue;
+            if (!gbuffer.hit(pixel) || (!inputs.skip.empty() && inputs.skip[pixel])) continue;
             float outside = image::luminance(radiance[pixel]);
             if (!inputs.direct_radiance.empty()) outside += image::luminance(inputs.direct_radiance[pixel]);
             points.position[count] = gbuffer.position[pixel];

@@ -139,6 +139,10 @@ struct PixelLightcutInputs {
   // empty: not kept).
   std::span<const float> guesses;
   std::span<float> frontiers;
+  // Pixels not to shade (their result comes from elsewhere, e.g. shade::PixelReuse); empty: none.
+  std::span<const std::uint8_t> skip;
+  // Per shaded pixel, the smallest ΔY its cut meets the rule for (TileCuts::meets); empty: not kept.
+  std::span<float> meets;
 };
 
 // A lightcut at every hit pixel: `radiance` gets ρ/π·Σ (added), `cut_sizes` each pixel's cut.

@@ -252,10 +252,49 @@ TEST(CachedIndirect, StaticCameraAndSceneGiveBitIdenticalFrames) {
     if (std::string(strategy) == "irradiance_cache") {
       EXPECT_EQ(harness.counter("records_new"), 0.0) << "every record is reused";
       EXPECT_GT(harness.counter("records_reused"), 0.0);
-      EXPECT_EQ(harness.counter("shadow_rays"), 0.0);
+    } else {
+      EXPECT_GT(harness.counter("pixels_reused"), 1000.0) << "every lit pixel is reused";
     }
+    EXPECT_EQ(harness.counter("shadow_rays"), 0.0) << strategy;
     EXPECT_GT(mean_luminance(*first), 0.0);
   }
+}
+
+// With a map: a pixel keeps its cut while the new ΔY is one the kept cut still meets, and is cut
+// again, exactly as if never kept, where ΔY fell below it.
+TEST(CachedIndirect, PerPixelCutsAreKeptWhileTheirDeltaYAllowsIt) {
+  const LitScene lit(cornell_box_static(), 48, 1000);
+  const double level = mean_luminance(*run_shader(brute_force_descriptor(), lit));
+  const auto first_map = constant_map(*lit.frame.gbuffer, static_cast<float>(0.02 * level));
+  auto second_map = std::make_shared<perceptual::ThresholdMap>(*first_map);
+  for (std::size_t i = 0; i < second_map->threshold.size(); ++i)
+    second_map->threshold[i] *= i % 2 ? 4.0f : 0.25f;  // looser at odd pixels, tighter at even
+  graph::NodeHarness harness(cached_indirect_descriptor(), {{"strategy", "per_pixel"}});
+  harness.set_input<accel::AccelState>("accel", lit.frame.accel, 11);
+  harness.set_input<camera::GBuffer>("gbuffer", lit.frame.gbuffer, 12);
+  harness.set_input<light::LightTree>("tree", lit.tree, 13);
+  harness.set_input<perceptual::ThresholdMap>("threshold", first_map, 14);
+  harness.run(0);
+  const auto first = harness.output<image::RadianceImage>("radiance");
+  harness.set_input<perceptual::ThresholdMap>("threshold", second_map, 15);
+  harness.run(1);
+  const auto second = harness.output<image::RadianceImage>("radiance");
+  // The same second frame shaded from scratch.
+  const auto fresh = run_shader(cached_indirect_descriptor(), lit, {{"strategy", "per_pixel"}}, second_map);
+  const camera::GBuffer& g = *lit.frame.gbuffer;
+  std::size_t kept = 0, recut = 0, lit_pixels = 0;
+  for (std::size_t i = 0; i < g.pixel_count(); ++i) {
+    if (!g.hit(i)) continue;
+    ++lit_pixels;
+    if (i % 2) {
+      kept += std::memcmp(&second->pixels[i], &first->pixels[i], sizeof(glm::vec3)) == 0;
+    } else {
+      recut += std::memcmp(&second->pixels[i], &fresh->pixels[i], sizeof(glm::vec3)) == 0;
+    }
+  }
+  EXPECT_EQ(kept, lit_pixels / 2) << "every pixel whose ΔY grew keeps its result";
+  EXPECT_GE(recut + 1, lit_pixels - lit_pixels / 2) << "every pixel whose ΔY fell is cut as from scratch";
+  EXPECT_NEAR(harness.counter("pixels_reused"), static_cast<double>(kept), 1.0);
 }
 
 TEST(CachedIndirect, ResultsDoNotDependOnTheThreadCount) {

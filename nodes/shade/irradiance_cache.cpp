@@ -9,6 +9,7 @@
 #include <oneapi/tbb/parallel_for.h>
 
 #include "nodes/light/vpl.h"
+#include "nodes/shade/tile_lightcut.h"
 
 namespace r2m::shade {
 
@@ -88,11 +89,44 @@ float IrradianceCache::weight(const CacheRecord& record, const glm::vec3& positi
   return 1.0f / std::max(error, 1e-3f * accuracy) - 1.0f / accuracy;
 }
 
-bool IrradianceCache::covered(const View& view, const glm::vec3& position, const glm::vec3& normal, int x,
-                              int y) const {
+bool IrradianceCache::covered(const View& view, std::uint32_t pixel) const {
+  const camera::GBuffer& gbuffer = *view.gbuffer;
+  const int x = static_cast<int>(pixel % gbuffer.width), y = static_cast<int>(pixel / gbuffer.width);
   for (std::uint32_t r : tiles_[static_cast<std::size_t>(y / kTileSize) * view.tiles_x + x / kTileSize])
-    if (weight(records_[r], position, normal) > 0.0f) return true;
+    if (weight(records_[r], gbuffer.position[pixel], gbuffer.shading_normal[pixel]) > 0.0f) return true;
   return false;
+}
+
+float IrradianceCache::record_threshold(const camera::GBuffer& gbuffer, const CacheRecord& record,
+                                        std::span<const float> pixel_thresholds) const {
+  if (pixel_thresholds.empty()) return light::kRelativeThreshold;
+  const int px = static_cast<int>(record.pixel % gbuffer.width), py = static_cast<int>(record.pixel / gbuffer.width);
+  const float pixel_size = pixel_size_at(gbuffer, gbuffer.view_depth[record.pixel]);
+  const float radius = std::max(1.0f, options_.accuracy * record.harmonic_distance / pixel_size);
+  const int reach = static_cast<int>(radius);
+  const int step = std::max(1, reach / 8);
+  const float inverse_two_sigma_squared = 2.0f / (radius * radius);  // σ = radius / 2
+  double total_weight = 0.0, held_weight = 0.0, threshold_sum = 0.0, albedo_sum = 0.0;
+  for (int dy = -reach / step * step; dy <= reach; dy += step)
+    for (int dx = -reach / step * step; dx <= reach; dx += step) {
+      const int x = px + dx, y = py + dy;
+      if (x < 0 || y < 0 || x >= gbuffer.width || y >= gbuffer.height) continue;
+      const float squared = static_cast<float>(dx * dx + dy * dy);
+      if (squared > radius * radius) continue;
+      const std::size_t pixel = static_cast<std::size_t>(y) * gbuffer.width + x;
+      if (!gbuffer.hit(pixel)) continue;
+      const double w = std::exp(-squared * inverse_two_sigma_squared);
+      total_weight += w;
+      if (pixel_thresholds[pixel] >= 0.0f) {
+        held_weight += w;
+        threshold_sum += w * pixel_thresholds[pixel];
+        albedo_sum += w * light::luminance(gbuffer.albedo[pixel]);
+      }
+    }
+  if (!(held_weight > 0.0 && held_weight >= 0.5 * total_weight)) return light::kRelativeThreshold;
+  // The footprint's ΔY, converted to irradiance by π/albedo.
+  return albedo_sum > 0.0 ? static_cast<float>(std::numbers::pi * threshold_sum / albedo_sum)
+                          : std::numeric_limits<float>::max();
 }
 
 void IrradianceCache::bin_records(const View& view, std::size_t first_record) {
@@ -161,13 +195,15 @@ CacheFrameStatistics IrradianceCache::shade(const accel::AccelState& accel, cons
   statistics.records_reused = seen;
   const std::size_t first_new = records_.size();
 
-  // Placement, coarse to fine.
+  // Placement, coarse to fine; each level's records are evaluated as they are placed.
   const float accuracy = options_.accuracy;
   int top_stride = 1;
   while (top_stride * 2 <= static_cast<int>(options_.max_spacing)) top_stride *= 2;
   const int ray_count = std::max(16, (options_.hemisphere_rays + 15) / 16 * 16);
   std::vector<std::uint32_t> candidates;
   std::vector<std::uint8_t> uncovered;
+  oneapi::tbb::enumerable_thread_specific<TileLightcut> cutters;
+  std::vector<ShadingStatistics> batch_statistics;
   for (int stride = top_stride; stride >= 1; stride /= 2) {
     candidates.clear();
     for (int y = 0; y < gbuffer.height; y += stride)
@@ -179,8 +215,7 @@ CacheFrameStatistics IrradianceCache::shade(const accel::AccelState& accel, cons
     uncovered.assign(candidates.size(), 0);
     oneapi::tbb::parallel_for(std::size_t{0}, candidates.size(), [&](std::size_t c) {
       const std::uint32_t pixel = candidates[c];
-      uncovered[c] = !covered(view, gbuffer.position[pixel], gbuffer.shading_normal[pixel],
-                              static_cast<int>(pixel % gbuffer.width), static_cast<int>(pixel / gbuffer.width));
+      uncovered[c] = !covered(view, pixel);
     });
     const std::size_t level_first = records_.size();
     for (std::size_t c = 0; c < candidates.size(); ++c) {
@@ -200,63 +235,51 @@ CacheFrameStatistics IrradianceCache::shade(const accel::AccelState& accel, cons
       const float pixel_size = pixel_size_at(gbuffer, gbuffer.view_depth[record.pixel]);
       record.harmonic_distance = std::clamp(distance, options_.min_spacing * pixel_size / accuracy,
                                             options_.max_spacing * pixel_size / accuracy);
+      record.threshold = record_threshold(gbuffer, record, pixel_thresholds);
     });
     statistics.hemisphere_rays += static_cast<std::uint64_t>(records_.size() - level_first) * ray_count;
+    // Lightcuts of this level's records, in batches of one vector's width in placement order
+    // (a batch's cuts are each its own: the grouping changes nothing but speed).
+    const std::size_t batches = (records_.size() - level_first + kTileLanes - 1) / kTileLanes;
+    const std::size_t statistics_first = batch_statistics.size();
+    batch_statistics.resize(statistics_first + batches);
+    oneapi::tbb::parallel_for(std::size_t{0}, batches, [&](std::size_t batch) {
+      const std::size_t first = level_first + batch * kTileLanes;
+      const std::size_t last = std::min(records_.size(), first + kTileLanes);
+      TilePoints points;
+      points.count = static_cast<int>(last - first);
+      for (std::size_t r = first; r < last; ++r) {
+        const CacheRecord& record = records_[r];
+        const std::size_t lane = r - first;
+        points.position[lane] = record.position;
+        points.shading_normal[lane] = record.normal;
+        points.geometric_normal[lane] = record.geometric_normal;
+        // Albedo π makes the lightcut's ρ/π factor 1: it returns irradiance, and its bounds are
+        // luminances of irradiance, the units the threshold was converted to.
+        points.albedo[lane] = glm::vec3(std::numbers::pi_v<float>);
+        points.threshold[lane] = record.threshold;
+        points.outside[lane] = 0.0f;
+        points.guess[lane] = 0.0f;
+      }
+      TileCuts cuts;
+      cutters.local().evaluate(accel, tree, options_.lightcut, options_.ray_offset, points, cuts);
+      ShadingStatistics& s = batch_statistics[statistics_first + batch];
+      for (std::size_t r = first; r < last; ++r) {
+        CacheRecord& record = records_[r];
+        record.irradiance = cuts.radiance[r - first];
+        record.cut_size = cuts.cut_size[r - first];
+        ++s.shading_points;
+        s.cut_size_sum += record.cut_size;
+        s.max_cut_size = std::max(s.max_cut_size, record.cut_size);
+      }
+      s.shadow_rays += cuts.shadow_rays;
+      s.walks += cuts.walks;
+    });
     bin_records(view, level_first);
   }
   statistics.records_new = records_.size() - first_new;
   statistics.records_total = records_.size();
-
-  // Thresholds and lightcuts of the new records.
-  oneapi::tbb::enumerable_thread_specific<LightcutWorkspace> workspaces;
-  std::vector<ShadingStatistics> record_statistics(records_.size() - first_new);
-  oneapi::tbb::parallel_for(first_new, records_.size(), [&](std::size_t r) {
-    CacheRecord& record = records_[r];
-    float threshold = light::kRelativeThreshold;
-    if (!pixel_thresholds.empty()) {
-      const int px = static_cast<int>(record.pixel % gbuffer.width), py = static_cast<int>(record.pixel / gbuffer.width);
-      const float pixel_size = pixel_size_at(gbuffer, gbuffer.view_depth[record.pixel]);
-      const float radius = std::max(1.0f, accuracy * record.harmonic_distance / pixel_size);
-      const int reach = static_cast<int>(radius);
-      const int step = std::max(1, reach / 8);
-      const float inverse_two_sigma_squared = 2.0f / (radius * radius);  // σ = radius / 2
-      double total_weight = 0.0, held_weight = 0.0, threshold_sum = 0.0, albedo_sum = 0.0;
-      for (int dy = -reach / step * step; dy <= reach; dy += step)
-        for (int dx = -reach / step * step; dx <= reach; dx += step) {
-          const int x = px + dx, y = py + dy;
-          if (x < 0 || y < 0 || x >= gbuffer.width || y >= gbuffer.height) continue;
-          const float squared = static_cast<float>(dx * dx + dy * dy);
-          if (squared > radius * radius) continue;
-          const std::size_t pixel = static_cast<std::size_t>(y) * gbuffer.width + x;
-          if (!gbuffer.hit(pixel)) continue;
-          const double w = std::exp(-squared * inverse_two_sigma_squared);
-          total_weight += w;
-          if (pixel_thresholds[pixel] >= 0.0f) {
-            held_weight += w;
-            threshold_sum += w * pixel_thresholds[pixel];
-            albedo_sum += w * light::luminance(gbuffer.albedo[pixel]);
-          }
-        }
-      if (held_weight > 0.0 && held_weight >= 0.5 * total_weight)
-        threshold = albedo_sum > 0.0
-                        ? static_cast<float>(std::numbers::pi * threshold_sum / albedo_sum)
-                        : std::numeric_limits<float>::max();
-    }
-    // Albedo π makes the lightcut's ρ/π factor 1: it returns irradiance, and its bounds are
-    // luminances of irradiance, the units the threshold was converted to.
-    const light::ShadingPoint point{record.position, record.normal, glm::vec3(std::numbers::pi_v<float>)};
-    const light::LightcutResult cut = surface_lightcut(accel, tree, point, record.geometric_normal, options_.lightcut,
-                                                       threshold, options_.ray_offset, 0.0f, workspaces.local());
-    record.irradiance = cut.radiance;
-    record.threshold = threshold;
-    record.cut_size = cut.cut_size;
-    ShadingStatistics& s = record_statistics[r - first_new];
-    s.shading_points = 1;
-    s.cut_size_sum = cut.cut_size;
-    s.max_cut_size = cut.cut_size;
-    s.shadow_rays = cut.shadow_rays;
-  });
-  for (const ShadingStatistics& s : record_statistics) statistics.lightcuts.add(s);
+  for (const ShadingStatistics& s : batch_statistics) statistics.lightcuts.add(s);
   for (std::size_t r = 0; r < records_.size(); ++r) {
     if (!record_seen_[r]) continue;
     ++statistics.in_view.shading_points;

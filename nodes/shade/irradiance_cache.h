@@ -92,7 +92,11 @@ class IrradianceCache {
   static constexpr int kTileSize = 8;
   struct View;
   void bin_records(const View& view, std::size_t first_record);
-  bool covered(const View& view, const glm::vec3& position, const glm::vec3& normal, int x, int y) const;
+  // Whether some record already in place is valid at the pixel (Ward's criterion).
+  bool covered(const View& view, std::uint32_t pixel) const;
+  // The ΔE a new record's lightcut stops at: the footprint-weighted ΔY (the paper's).
+  float record_threshold(const camera::GBuffer& gbuffer, const CacheRecord& record,
+                         std::span<const float> pixel_thresholds) const;
   float weight(const CacheRecord& record, const glm::vec3& position, const glm::vec3& normal) const;
 
   IrradianceCacheOptions options_;

@@ -378,8 +378,11 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
     }
   }
 
-  // The frontier threshold of each lane's cut.
-  std::array<float, kTileLanes> frontier{};
+  // The frontier threshold of each lane's cut, and the smallest threshold it meets the rule for.
+  std::array<float, kTileLanes> frontier{}, fits{};
+  // How much the looseness of each point's bounds raised its threshold (set below).
+  std::array<float, kTileLanes> looseness_factor;
+  looseness_factor.fill(1.0f);
   const bool walter = options.stopping == light::StoppingRule::worst_cluster;
   const auto search = [&](unsigned lanes_to_choose, const std::array<float, kTileLanes>& guess) {
     // The boundary on the grid between the levels the test fails and those it passes: pass[i]
@@ -389,6 +392,8 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
     // the largest bounds refined first, as the heap walk caps it), not a capped finer one.
     int top[kTileLanes], pass[kTileLanes], fail[kTileLanes];
     bool pass_by_count[kTileLanes] = {};
+    float pass_squares[kTileLanes] = {};
+    const auto limit_of = [&](int i) { return threshold[i] * threshold[i]; };
     bool first = true;
     unsigned pending = lanes_to_choose;
     for (int i = 0; i < count; ++i) {
@@ -440,14 +445,15 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
       first = false;
       for (int i = 0; i < count; ++i) {
         if (!(pending >> i & 1u)) continue;
-        const auto passed = [&](int passing_level, bool by_count) {
+        const auto passed = [&](int passing_level, bool by_count, float squares) {
           if (passing_level > pass[i]) {
             pass[i] = passing_level;
             pass_by_count[i] = by_count;
+            pass_squares[i] = squares;
           }
         };
         if (holds(search.overflow, i)) {
-          passed(level[kLevels - 1][i], true);
+          passed(level[kLevels - 1][i], true, limit_of(i));
         } else {
           const float limit = threshold[i] * threshold[i];
           for (int j = 0; j < kLevels; ++j) {
@@ -456,13 +462,13 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
                                     : lane(search.worst[j], i) <= threshold[i];
             const bool too_many = lane(search.count[j], i) > max_cut;
             if (within || too_many)
-              passed(level[j][i], too_many);
+              passed(level[j][i], too_many, walter ? limit : lane(search.squares[j], i));
             else
               fail[i] = std::min(fail[i], level[j][i]);
           }
         }
         // Level 0 (τ = 0) refines everything that can contribute: it always passes.
-        if (fail[i] == 0) passed(0, false);
+        if (fail[i] == 0) passed(0, false, 0.0f);
         if (pass[i] >= fail[i] - 1) {
           if (pass_by_count[i] && fail[i] > top[i] && top[i] < kTopLevel) {
             // Even F(k·ΔY) holds too many clusters: find the largest frontier that does not,
@@ -471,7 +477,11 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
             fail[i] = kTopLevel + 1;
             continue;
           }
-          frontier[i] = level_value(pass_by_count[i] && fail[i] <= top[i] ? fail[i] : std::max(pass[i], 0));
+          const bool coarser = pass_by_count[i] && fail[i] <= top[i];
+          frontier[i] = level_value(coarser ? fail[i] : std::max(pass[i], 0));
+          // The cut is good for any threshold its Σ b² is within (a cut capped at max_cut only
+          // for the one it was chosen for).
+          fits[i] = coarser || pass_by_count[i] ? threshold[i] : std::sqrt(pass_squares[i]);
           pending &= ~(1u << i);
         }
       }
@@ -482,7 +492,7 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
   const auto choose = [&](unsigned lanes_to_choose, const std::array<float, kTileLanes>& guess) {
     if (!walter) return search(lanes_to_choose, guess);
     for (int i = 0; i < count; ++i)
-      if (lanes_to_choose >> i & 1u) frontier[i] = threshold[i];
+      if (lanes_to_choose >> i & 1u) frontier[i] = fits[i] = threshold[i];
   };
   const auto shade_walk = [&](unsigned lanes_to_shade) {
     walk.levels = 1;
@@ -498,6 +508,9 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
       cuts.cut_size[i] = static_cast<std::uint32_t>(lane(walk.count[0], i));
       cuts.frontier[i] = frontier[i];
       cuts.frontier_ratio[i] = threshold[i] > 0.0f ? frontier[i] / threshold[i] : 0.0f;
+      // Back in ΔY units: without this point's scale and looseness.
+      const float factor = scale * looseness_factor[i];
+      cuts.meets[i] = relative >> i & 1u ? -1.0f : (factor > 0.0f ? fits[i] / factor : 0.0f);
     }
   };
   const auto shade = [&](unsigned lanes_to_shade) {
@@ -515,8 +528,6 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
   // own unshadowed estimate. The actual error scales with what the lights give, not with the
   // worst case, so loose bounds (large clusters seen at grazing angles, far lights) let the
   // threshold grow, by (bounds / estimate)^looseness, at most 4-fold.
-  std::array<float, kTileLanes> looseness_factor;
-  looseness_factor.fill(1.0f);
   if (options.looseness > 0.0f && !walter) {
     Walk probe;
     probe.levels = 1;

@@ -1,10 +1,10 @@
-// Issue 6 acceptance on whole coupled pipelines at test size (Cornell box, 64x64, 4 frames),
-// at qscale 2, 16 and 48; per qscale four runs on the same VPLs (photon_trace is
-// deterministic): the coupled pipeline as shipped (cornell-box.yaml: irradiance cache steered
-// by the map), the same with per-pixel lightcuts (indirect.strategy=per_pixel, the direct light
+// The coupled pipelines at test size (Cornell box, 64x64, 4 frames), at qscale 2, 16 and 48;
+// per qscale four runs on the same VPLs (photon_trace is deterministic): the coupled pipeline
+// as shipped (cornell-box.yaml: a lightcut per pixel steered by the map, the direct light
 // counted in the 2 % fallback as the reference counts it, so frame 0 renders exactly as the
-// reference's), the 2 % reference (cornell-box-reference.yaml: lightcut_constant, per pixel)
-// and the ground truth (cornell-box-groundtruth.yaml: brute_force, every VPL at every pixel).
+// reference's), the same with the irradiance cache (cornell-box-cache.yaml), the 2 % reference
+// (cornell-box-reference.yaml: lightcut_constant, per pixel) and the ground truth
+// (cornell-box-groundtruth.yaml: brute_force, every VPL at every pixel).
 //
 // * Threshold budget: over the lit pixels, the actual error against the ΔY that steered them
 //   (the shading node's aux `threshold`, 2 % fallback applied): at most 1 % over, and a p99 of
@@ -83,12 +83,10 @@ class CoupledPipeline : public ::testing::Test {
     settings.save_frames = true;
     const std::filesystem::path base = folder_->path() / ("q" + std::to_string(qscale));
     QscaleRuns made;
-    made.cached = coupling::run_pipeline("cornell-box.yaml", settings, base / "cached");
+    made.cached = coupling::run_pipeline("cornell-box-cache.yaml", settings, base / "cached");
     made.groundtruth = coupling::run_pipeline("cornell-box-groundtruth.yaml", settings, base / "groundtruth");
     made.reference = coupling::run_pipeline("cornell-box-reference.yaml", settings, base / "reference");
-    made.per_pixel =
-        coupling::run_pipeline(coupling::per_pixel_pipeline("cornell-box", folder_->path()).string(), settings,
-                               base / "per_pixel");
+    made.per_pixel = coupling::run_pipeline("cornell-box.yaml", settings, base / "per_pixel");
     return runs_.emplace(qscale, std::move(made)).first->second;
   }
   static testing::TemporaryFolder* folder_;
@@ -105,9 +103,11 @@ coupling::BudgetSpent print_budget(const char* what, int qscale, const coupling:
 }
 
 // A threshold is a budget: the cuts should spend it (p99 of error/ΔY near 1) without
-// overspending (at most 1 % of pixels over ΔY). Measured at 64x64 with cut_error and
-// error_scale 2 (the default): see the printout; with error_scale 1 the per-pixel cuts had no
-// pixel over but a p99 of 0.42-0.52, a hoarding rule this test rejects.
+// overspending (at most 1 % of pixels over ΔY). Measured at 64x64 with the defaults (cut_error,
+// error_scale 1.3, looseness 0.5): p99 0.90 / 0.82 / 0.78 at qscale 2 / 16 / 48, 0.41 / 0.16 /
+// 0.16 % over; the 2 % reference p99 0.86, 0.35 % over. With the rule before (error_scale 1, no
+// looseness) the per-pixel cuts had no pixel over but a p99 of 0.42-0.52, a hoarding rule this
+// test rejects.
 TEST_F(CoupledPipeline, CutsSpendTheirBudget) {
   std::vector<double> cached_fractions;
   for (int qscale : {2, 16, 48}) {
@@ -116,7 +116,7 @@ TEST_F(CoupledPipeline, CutsSpendTheirBudget) {
     ASSERT_TRUE(r.cached.ok()) << r.cached.result.output;
     ASSERT_TRUE(r.reference.ok()) << r.reference.result.output;
     ASSERT_TRUE(r.groundtruth.ok()) << r.groundtruth.result.output;
-    const coupling::BudgetSpent per_pixel = print_budget("per-pixel cuts", qscale, r.per_pixel, r.groundtruth);
+    const coupling::BudgetSpent per_pixel = print_budget("default (per pixel)", qscale, r.per_pixel, r.groundtruth);
     const coupling::BudgetSpent cached = print_budget("irradiance cache", qscale, r.cached, r.groundtruth);
     const coupling::BudgetSpent reference = print_budget("2 % reference", qscale, r.reference, r.groundtruth);
     EXPECT_LE(per_pixel.over, 0.01) << "qscale " << qscale;
@@ -133,7 +133,7 @@ TEST_F(CoupledPipeline, CutsSpendTheirBudget) {
   EXPECT_GT(cached_fractions[1], cached_fractions[2]);
 }
 
-// The same budget on Sponza (textures, many occluders, 8,900 VPLs), per-pixel cuts only.
+// The same budget on Sponza (textures, many occluders, 8,900 VPLs), its default pipeline.
 TEST(LightcutBudget, SpentOnSponza) {
   if (!testing::assets_available("sponza")) GTEST_SKIP() << "R2M_ASSETS has no sponza";
   testing::TemporaryFolder folder;
@@ -144,8 +144,7 @@ TEST(LightcutBudget, SpentOnSponza) {
     settings.frames = 3;
     const std::filesystem::path base = folder.path() / ("q" + std::to_string(qscale));
     const coupling::Run truth = coupling::run_pipeline("sponza-groundtruth.yaml", settings, base / "truth");
-    const coupling::Run per_pixel =
-        coupling::run_pipeline(coupling::per_pixel_pipeline("sponza", folder.path()).string(), settings, base / "cuts");
+    const coupling::Run per_pixel = coupling::run_pipeline("sponza.yaml", settings, base / "cuts");
     ASSERT_TRUE(truth.ok()) << truth.result.output;
     ASSERT_TRUE(per_pixel.ok()) << per_pixel.result.output;
     const coupling::BudgetSpent spent = print_budget("sponza per-pixel cuts", qscale, per_pixel, truth);

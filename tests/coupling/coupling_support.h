@@ -10,8 +10,6 @@
 #include <string>
 #include <vector>
 
-#include <yaml-cpp/yaml.h>
-
 #include "nodes/sink/video_decoder.h"
 #include "tests/test_support.h"
 
@@ -94,21 +92,6 @@ inline double mean_statistic(const Run& run, const std::string& name, int first 
     ++count;
   }
   return count > 0 ? sum / count : 0.0;
-}
-
-// <scene>.yaml with one lightcut per pixel and the direct light counted in its 2 % fallback
-// (frame 0, pixels without a carried threshold) as the reference counts it, written into
-// `folder`: frame 0 then renders exactly as the 2 % reference's.
-inline std::filesystem::path per_pixel_pipeline(const std::string& scene, const std::filesystem::path& folder) {
-  const std::filesystem::path path = folder / (scene + "-per-pixel.yaml");
-  if (std::filesystem::exists(path)) return path;
-  const std::filesystem::path original = testing::source_dir() / "pipelines" / (scene + ".yaml");
-  YAML::Node pipeline = YAML::LoadFile(original.string());
-  pipeline["scene"] = (original.parent_path() / pipeline["scene"].as<std::string>()).lexically_normal().string();
-  pipeline["nodes"]["indirect"]["strategy"] = "per_pixel";
-  pipeline["edges"].push_back("direct -> indirect.direct");
-  std::ofstream(path) << pipeline;
-  return path;
 }
 
 // How much of its budget a run spent: over the lit pixels of frames 1.. (frame 0 has no map),

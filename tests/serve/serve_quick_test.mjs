@@ -67,7 +67,12 @@ try {
   const forger = rawClient(server.url, { query: `?token=${token}` });
   await forger.opened;
   for (let i = 0; i < 40 && forger.binaries < 1; i++) await sleep(100);
-  await sleep(2000);  // the pipeline fills what may be in flight, then waits
+  // The pipeline fills what may be in flight, then waits for acks: on a loaded machine that
+  // takes a while, so wait until nothing new has come for a second and a half.
+  for (let i = 0, last = -1; i < 20 && forger.binaries !== last; i++) {
+    last = forger.binaries;
+    await sleep(1500);
+  }
   const before = forger.binaries;
   forger.socket.send(JSON.stringify({ type: 'ack', frame: 1e9 }));
   forger.socket.send(JSON.stringify({ type: 'ack', frame: forger.lastFrame + 1 }));
