@@ -427,8 +427,11 @@ TEST(TileLightcut, ImagesDoNotDependOnTheTileShapeOrTheThreads) {
   for (std::size_t i = 0; i < thresholds.size(); ++i)
     thresholds[i] = i % 13 == 0 ? light::kRelativeThreshold
                                 : static_cast<float>(level * (0.005 + 0.05 * static_cast<double>(i % 7) / 7.0));
-  for (const auto& [rule, name] : {std::pair{light::StoppingRule::cut_error, "cut_error"},
-                                   std::pair{light::StoppingRule::worst_cluster, "worst_cluster"}}) {
+  for (const auto& rule_and_name : {std::pair{light::StoppingRule::cut_error, "cut_error"},
+                                    std::pair{light::StoppingRule::worst_cluster, "worst_cluster"}}) {
+    // Named copies: clang before 16 cannot capture structured bindings in the lambda below.
+    const light::StoppingRule rule = rule_and_name.first;
+    const char* const name = rule_and_name.second;
     const auto render = [&](PixelLightcutInputs::Tile tile, std::span<const float> guesses) {
       PixelLightcutInputs inputs{.accel = lit.frame.accel.get(),
                                  .gbuffer = &gbuffer,
