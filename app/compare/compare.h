@@ -18,7 +18,9 @@ struct CompareOptions {
   std::vector<int> qscales;                          // empty: each pipeline's own encoder settings
   std::optional<int> frames;
   std::string resolution;
-  std::vector<std::string> sets;  // applied to every run, the ground truth too
+  // [PIPELINE:]node.parameter=value: unscoped, to every run, the ground truth too; scoped, to
+  // the runs of the pipeline file with that stem or path.
+  std::vector<std::string> sets;
   std::filesystem::path out = "out/compare";
   int threads = 0;
   std::string format = "table";  // table, csv, md
@@ -32,7 +34,7 @@ struct Comparison {
 };
 
 // <dir>/<scene>-groundtruth.yaml for <dir>/<scene>[-variant].yaml, trying the longest
-// prefix first; throws std::runtime_error when none exists.
+// prefix first; throws graph::PipelineError (an invalid command line) when none exists.
 std::filesystem::path default_groundtruth(const std::filesystem::path& pipeline);
 
 // The encoder instance (mpeg_encode or ffmpeg_encode) of a pipeline file, "" if none.

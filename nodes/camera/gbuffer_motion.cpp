@@ -17,6 +17,20 @@ GBufferMotion::GBufferMotion(std::shared_ptr<const GBuffer> gbuffer, FrameClock 
   if (!gbuffer_ || !gbuffer_->scene) throw std::invalid_argument("GBufferMotion needs a traced G-buffer");
 }
 
+glm::vec3 surface_point_at(const GBuffer& g, std::size_t pixel, const scene::SceneState& state) {
+  const std::uint32_t index = g.object_id[pixel];
+  const scene::Object& object = g.scene->objects[index];
+  if (!object.dynamic) return g.object_position[pixel];
+  glm::vec3 point = g.object_position[pixel];
+  if (const scene::DeformedVertices* pose = state.pose(index)) {
+    const glm::uvec3 corners = object.mesh.triangles[g.primitive_id[pixel]];
+    const glm::vec2 b = g.barycentric[pixel];
+    point = (1.0f - b.x - b.y) * pose->positions[corners.x] + b.x * pose->positions[corners.y] +
+            b.y * pose->positions[corners.z];
+  }
+  return glm::vec3(state.object_transforms[index] * glm::vec4(point, 1.0f));
+}
+
 MotionField GBufferMotion::toward(int reference_frame, const MotionSource* reference) const {
   MotionField field;
   toward(reference_frame, reference, field);
@@ -58,20 +72,14 @@ void GBufferMotion::fill_rows(int reference_frame, const MotionSource* reference
   const scene::CameraProjection own_camera(g.camera, width, height);
   const glm::vec3 reference_position = camera.camera().position;
   const float tolerance = depth_tolerance_;
-  // Per object, its transform into the reference frame, or null for a static object (its
-  // mesh space is world space).
-  std::vector<const glm::mat4*> transform_of(g.scene->objects.size(), nullptr);
-  for (std::size_t object = 0; object < transform_of.size(); ++object)
-    if (g.scene->objects[object].dynamic) transform_of[object] = &state.object_transforms[object];
-
-  // Where pixel i's visible point is in the reference frame's world.
+  // Where pixel i's visible point is in the reference frame's world. A static object's mesh
+  // space is world space; a moving or deforming one's point goes through surface_point_at.
   auto world_point = [&](std::size_t i, int x, int y) {
     if (!g.hit(i)) {
       // A point at infinity along this pixel's ray: only the camera's rotation moves it.
       return reference_position + own_camera.ray_direction(static_cast<float>(x) + 0.5f, static_cast<float>(y) + 0.5f);
     }
-    const glm::mat4* transform = transform_of[g.object_id[i]];
-    return transform ? glm::vec3(*transform * glm::vec4(g.object_position[i], 1.0f)) : g.object_position[i];
+    return surface_point_at(g, i, state);
   };
 
   // Pixel (x, y)'s motion from where its point projects in the reference frame: valid where
@@ -111,10 +119,11 @@ void GBufferMotion::fill_rows(int reference_frame, const MotionSource* reference
 
 #if defined(__AVX2__) && defined(__FMA__)
   // Which lanes hit a moving object: compared with each of a few, looked up among many.
-  std::vector<std::int32_t> dynamic_of(transform_of.size()), moving;
-  for (std::size_t object = 0; object < transform_of.size(); ++object) {
-    dynamic_of[object] = transform_of[object] ? -1 : 0;
-    if (transform_of[object]) moving.push_back(static_cast<std::int32_t>(object));
+  std::vector<std::int32_t> dynamic_of(g.scene->objects.size()), moving;
+  for (std::size_t object = 0; object < dynamic_of.size(); ++object) {
+    const bool dynamic = g.scene->objects[object].dynamic;
+    dynamic_of[object] = dynamic ? -1 : 0;
+    if (dynamic) moving.push_back(static_cast<std::int32_t>(object));
   }
   auto moving_lanes = [&](__m256i ids, __m256i hit) {
     if (moving.size() > 4) return _mm256_mask_i32gather_epi32(_mm256_setzero_si256(), dynamic_of.data(), ids, hit, 4);

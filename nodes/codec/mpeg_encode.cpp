@@ -17,6 +17,7 @@
 // | intra_dc_precision  | integer | 8       | 8..10          | intra DC precision in bits (MPEG-2; MPEG-1: 8)        |
 // | bitrate             | real    | 0       | 0..8e7         | CBR target in bit/s, schedulable; 0: constant qscale  |
 // | vbv_buffer          | real    | 0       | 0..1e8         | CBR VBV buffer bits; 0: one second, level-capped      |
+// | qscale_step         | integer | 0       | 0..31          | CBR: most quantiser_scale_code change per picture, re-codes included (0: any) |
 // | gop.n               | integer | 12      | 1..1000        | pictures from one I-picture to the next               |
 // | gop.m               | integer | 3       | 1..17          | anchor distance; M - 1 B-pictures between anchors     |
 // | gop.closed          | boolean | false   |                | closed GOPs (leading B-pictures predict backward only)|
@@ -40,6 +41,11 @@
 // A live target (r2m serve: the client's measured bandwidth) comes on the optional `bitrate`
 // input; it needs CBR (`bitrate` > 0, the target until the first input) and takes effect from
 // the next coded picture, the rest of the GOP budgeted at the new rate.
+//
+// A picture that would underflow the VBV is coded with less, down to a repeat of its
+// reference (every macroblock skipped; an I-picture's slot then holds the repeat and the next
+// frame becomes the I-picture): the stream never ends for want of bits. The frame stat
+// `repeated` marks such pictures.
 //
 // Picture size (padded to whole macroblocks internally) and frame rate are the pipeline's.
 // The last frame flushes the pictures held for reordering into that frame's message.
@@ -105,6 +111,7 @@ EncoderSettings settings_from(const graph::NodeSetup& setup) {
   settings.motion_candidates = static_cast<int>(p.integer("motion.candidates"));
   settings.half_pel_refinement = p.boolean("motion.refine");
   settings.vbv_buffer_bits = std::llround(p.real("vbv_buffer"));
+  settings.max_qscale_step = static_cast<int>(p.integer("qscale_step"));
   // A scheduled bitrate becomes the per-frame trace; CBR whenever it is ever positive. Only a
   // schedule is expanded per frame: a live run (r2m serve) has 2^30 frames.
   std::int64_t peak = 0;
@@ -184,6 +191,7 @@ class MpegEncode : public graph::Node {
       context.frame_stat("bits", picture_bits, picture.display_index);
       context.frame_stat("qscale", static_cast<double>(picture.quantiser_scale), picture.display_index);
       context.frame_stat("psnr_y", picture.psnr_y, picture.display_index);
+      if (picture.repeated) context.frame_stat("repeated", 1.0, picture.display_index);
       reconstructions->display_indices.push_back(picture.display_index);
       reconstructions->frames.push_back(result.reconstructions[i]);
     }
@@ -233,6 +241,10 @@ const graph::NodeDescriptor& mpeg_encode_descriptor() {
                       .schedulable = true},
                      {.name = "vbv_buffer", .kind = graph::ParamKind::real, .default_value = "0", .min = 0, .max = 1e8,
                       .doc = "CBR VBV buffer in bits; 0: one second of stream, capped by the level"},
+                     {.name = "qscale_step", .kind = graph::ParamKind::integer, .default_value = "0", .min = 0,
+                      .max = 31,
+                      .doc = "CBR: the most quantiser_scale_code may change from one picture to the next; a picture the "
+                             "VBV cannot hold within it is coded with less or repeated (0: no limit)"},
                      {.name = "gop.n", .kind = graph::ParamKind::integer, .default_value = "12", .min = 1, .max = 1000,
                       .doc = "pictures from one I-picture to the next"},
                      {.name = "gop.m", .kind = graph::ParamKind::integer, .default_value = "3", .min = 1, .max = 17,

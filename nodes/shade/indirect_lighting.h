@@ -134,10 +134,15 @@ struct PixelLightcutInputs {
   struct Tile {
     int width = 4, height = 4;
   } tile;
-  // Per pixel, where its search may start (the previous frame's frontier carried along the
-  // motion; ≤ 0: none), and where each pixel's cut ended (empty: not kept).
+  // Per pixel, where its search may start (TilePoints::guess: the previous frame's frontier
+  // ratio carried along the motion; ≤ 0: none), and where each pixel's cut ended (the ratio;
+  // empty: not kept).
   std::span<const float> guesses;
   std::span<float> frontiers;
+  // Pixels not to shade (their result comes from elsewhere, e.g. shade::PixelReuse); empty: none.
+  std::span<const std::uint8_t> skip;
+  // Per shaded pixel, the smallest ΔY its cut meets the rule for (TileCuts::meets); empty: not kept.
+  std::span<float> meets;
 };
 
 // A lightcut at every hit pixel: `radiance` gets ρ/π·Σ (added), `cut_sizes` each pixel's cut.
