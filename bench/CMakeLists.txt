@@ -57,6 +57,15 @@ if(TARGET r2m_sink)
     add_dependencies(coupling_speedup_bench r2m)
   endif()
 endif()
+if(TARGET r2m_app)
+  # The coupled pipelines against the decoupled ones, and mpeg_encode against ffmpeg_encode on the
+  # coupled pipeline's pictures: runs the built r2m (and, with before=, another build of it).
+  r2m_bench(coupled_decoupled_bench LIBS r2m_app r2m_deps)
+  if(TARGET coupled_decoupled_bench)
+    target_compile_definitions(coupled_decoupled_bench PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
+    add_dependencies(coupled_decoupled_bench r2m)
+  endif()
+endif()
 if(TARGET r2m_distributed AND MPIEXEC_EXECUTABLE)
   # Runs r2m under mpirun and models more machines from what it measured (issue 9).
   r2m_bench(distributed_scaling_bench LIBS MPI::MPI_CXX nlohmann_json::nlohmann_json fmt::fmt)
