@@ -600,6 +600,54 @@ TEST(Motion, VectorLanesGiveThePerPixelBits) {
   EXPECT_GT(hidden, 0u);
 }
 
+// The vector lanes hand the pixels of moving objects to surface_point_at one by one; on a
+// deforming figure (a skin and a morph target) those lanes, and the sampled rows the encoder
+// reads, must still have the bits of the rule applied to each pixel alone.
+TEST(Motion, DeformingFigureLanesAndRowsGiveThePerPixelBits) {
+  const auto scene = scene::load_scene(source_dir() / "scenes/walker.yaml");
+  const FrameClock clock{30.0, 0.0};
+  const int width = 90, height = 70;
+  Renderer renderer(scene, width, height, clock);
+  const Rendered current = renderer.frame(31), reference = renderer.frame(28);
+  GBufferMotion motion(current.gbuffer, clock, 0.02f), reference_motion(reference.gbuffer, clock, 0.02f);
+  const MotionField field = motion.toward(28, &reference_motion);
+  const GBuffer& g = *current.gbuffer;
+  const scene::SceneState state = scene->state_at(clock.time_of(28));
+  const std::vector<float>& seen = reference.gbuffer->view_depth;
+  std::size_t deforming = 0;
+  for (int y = 0; y < height; ++y)
+    for (int x = 0; x < width; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * width + x;
+      const glm::vec2 here(static_cast<float>(x) + 0.5f, static_cast<float>(y) + 0.5f);
+      const glm::vec3 world = g.hit(i) ? surface_point_at(g, i, state)
+                                       : state.camera.position + g.camera.ray_direction(here.x, here.y, width, height);
+      if (g.hit(i) && scene->objects[g.object_id[i]].deforms()) ++deforming;
+      float depth = 0.0f;
+      const glm::vec2 there = state.camera.project(world, width, height, &depth);
+      bool valid = depth > 0.0f;
+      if (!g.hit(i)) depth = std::numeric_limits<float>::infinity();
+      valid = valid && there.x >= 0.0f && there.x < width && there.y >= 0.0f && there.y < height;
+      if (valid) {
+        const float there_depth = seen[static_cast<std::size_t>(there.y) * width + static_cast<std::size_t>(there.x)];
+        valid = std::isinf(depth) ? std::isinf(there_depth) : std::abs(there_depth - depth) <= 0.02f * depth;
+      }
+      const bool finite = depth > 0.0f && std::isfinite(there.x) && std::isfinite(there.y);
+      const float dx = valid || finite ? there.x - here.x : 0.0f, dy = valid || finite ? there.y - here.y : 0.0f;
+      ASSERT_EQ(field.valid[i], valid ? 1 : 0) << "pixel " << x << ", " << y;
+      ASSERT_EQ(std::memcmp(&field.dx[i], &dx, sizeof dx), 0) << "pixel " << x << ", " << y;
+      ASSERT_EQ(std::memcmp(&field.dy[i], &dy, sizeof dy), 0) << "pixel " << x << ", " << y;
+    }
+  EXPECT_GT(deforming, 100u);
+  SampledMotionField rows;
+  motion.toward_rows(28, 8, &reference_motion, rows);
+  for (int y = 0; y < height; y += 8) {
+    const std::size_t from = static_cast<std::size_t>(y) * width, to = rows.at(y, 0);
+    EXPECT_EQ(std::memcmp(field.dx.data() + from, rows.dx.data() + to, width * sizeof(float)), 0) << "row " << y;
+    EXPECT_EQ(std::memcmp(field.dy.data() + from, rows.dy.data() + to, width * sizeof(float)), 0) << "row " << y;
+    EXPECT_EQ(std::memcmp(field.valid.data() + from, rows.valid.data() + to, width), 0) << "row " << y;
+  }
+}
+
 TEST(Motion, OffScreenPointsAreFlagged) {
   const auto scene = scene::load_scene(source_dir() / "scenes/cornell-box.yaml");
   const FrameClock clock{30.0, 0.0};
