@@ -129,7 +129,9 @@ nlohmann::json read_json(const fs::path& path) {
 // of its own).
 double wall_ms_per_frame(const fs::path& trace_file) {
   std::map<int, double> end_us;
-  for (const auto& event : read_json(trace_file).at("traceEvents")) {
+  // Held here: a range-for over a member of read_json's temporary would read a destroyed object.
+  const nlohmann::json trace = read_json(trace_file);
+  for (const auto& event : trace.at("traceEvents")) {
     if (event.value("ph", "") != "X") continue;
     const int frame = event.at("args").value("frame", -1);
     const double end = event.at("ts").get<double>() + event.at("dur").get<double>();
