@@ -1,7 +1,7 @@
 // coupled_decoupled_bench: the coupled pipeline against the decoupled one, the comparison the
 // paper is about, and what the coupled pipeline's encoder costs against FFmpeg's on the same
-// pictures. For each scene (the Cornell box; Sponza, Sibenik and the conference room when
-// R2M_ASSETS has them), the built r2m runs, one after the other in this process:
+// pictures. For each scene (the Cornell box and the walker; Sponza, Sibenik and the conference
+// room when R2M_ASSETS has them), the built r2m runs, one after the other in this process:
 //   coupled    pipelines/<scene>.yaml: the renderer steered by the encoder's threshold map, the
 //              encoder taking the renderer's exact motion (mpeg_encode)
 //   decoupled  pipelines/<scene>-decoupled.yaml: the 2 % reference renderer (lightcut_constant),
@@ -26,7 +26,7 @@
 // encoder the same vectors in both builds, so the video must not change.
 //
 //   build/bench/coupled_decoupled_bench [size=512] [frames=4] [qscale=16]
-//       [scenes=cornell-box,sponza,sibenik,conference] [truth_cache=DIR] [before=PATH-TO-R2M]
+//       [scenes=cornell-box,walker,sponza,sibenik,conference] [truth_cache=DIR] [before=PATH-TO-R2M]
 //       [encoders_only=1]
 //
 // truth_cache keeps the ground truth runs for later (default: a temporary folder). encoders_only
@@ -281,7 +281,7 @@ int main(int argc, char** argv) {
   std::map<std::string, std::string> arguments = {{"size", "512"},
                                                   {"frames", "4"},
                                                   {"qscale", "16"},
-                                                  {"scenes", "cornell-box,sponza,sibenik,conference"},
+                                                  {"scenes", "cornell-box,walker,sponza,sibenik,conference"},
                                                   {"truth_cache", ""},
                                                   {"before", ""},
                                                   {"encoders_only", "0"}};
@@ -335,7 +335,8 @@ int main(int argc, char** argv) {
   const std::string common = "--frames " + std::to_string(frames) + " --resolution " + std::to_string(size) + "x" +
                              std::to_string(size) + " --set encode.qscale=" + std::to_string(qscale);
   for (const std::string& scene : wanted) {
-    if (scene != "cornell-box" && !asset_present(scene)) {
+    // The Cornell box and the walker are self-contained; the other scenes' models are assets.
+    if (scene != "cornell-box" && scene != "walker" && !asset_present(scene)) {
       std::printf("%-12s skipped: not in R2M_ASSETS\n", scene.c_str());
       continue;
     }
