@@ -36,6 +36,14 @@
 // anchor distances plus one (4, 7, 13, ...: I B B P ...) so that no run ends on a B-picture
 // coded as P. The figures are those of a shared machine: the machine is named first, and each
 // row prints the load average its runs started at.
+//
+// Measured on an AMD EPYC with 2 cores (AVX2), load average 8-13 from other builds, against
+// main's r2m (before=) on the Cornell box at 512x512, qscale 16: with frames=13, mpeg_encode
+// 2.33 and 2.37 ms per picture (main: 18.65 and 18.27), ffmpeg_encode 2.71 and 2.77 ms, so
+// mpeg_encode / ffmpeg_encode 0.86 (main: 6.8-7.6), the video byte-identical; with frames=4,
+// 3.04 against 2.68 ms (1.14: the I-picture weighs a quarter), the coupled pipeline 1.82x less
+// CPU per frame than the decoupled one at 35 % less bitrate and 1.29 dB lower PSNR against the
+// uncoded ground truth (42.84 against 44.13 dB).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
