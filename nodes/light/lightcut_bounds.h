@@ -183,6 +183,28 @@ template <class Real>
   return length_squared > zero ? cosine : one;
 }
 
+// cos θ_x · G of one emitter, without visibility (0 behind either surface), at points in Real
+// lanes (the tile lightcuts' term; float for one point).
+template <class Real>
+[[gnu::always_inline]] inline Real point_geometry(const Vec3Of<Real>& position, const Vec3Of<Real>& normal,
+                                                  const EmitterGeometry& emitter, Real min_distance_squared) {
+  const Real zero = splat(0.0f, Real{}), one = splat(1.0f, Real{});
+  const Vec3Of<Real> to_light{splat(emitter.position.x, Real{}) - position.x, splat(emitter.position.y, Real{}) - position.y,
+                              splat(emitter.position.z, Real{}) - position.z};
+  const Real distance_squared = dot(to_light, to_light);
+  const Real inverse_distance = one / square_root(distance_squared);
+  const Real cos_at_point = dot(normal, to_light) * inverse_distance;
+  Real cos_at_light = one;
+  if (emitter.kind == EmitterKind::oriented_cosine) {
+    const Vec3Of<Real> emitter_normal{splat(emitter.normal.x, Real{}), splat(emitter.normal.y, Real{}),
+                                      splat(emitter.normal.z, Real{})};
+    cos_at_light = -dot(emitter_normal, to_light) * inverse_distance;
+  }
+  const Real geometry = cos_at_point * cos_at_light / larger(distance_squared, min_distance_squared);
+  const Real minimum = splat(std::numeric_limits<float>::min(), Real{});
+  return minimum < distance_squared ? (zero < cos_at_point ? (zero < cos_at_light ? geometry : zero) : zero) : zero;
+}
+
 // The bound data of a cluster: one node, or both children of a record.
 template <class Real>
 struct ClusterBounds {

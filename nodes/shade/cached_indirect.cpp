@@ -132,7 +132,9 @@ class CachedIndirect : public graph::Node {
     if (tree && !tree->empty()) {
       if (per_pixel_) {
         const std::vector<float> guesses = frontiers_.guesses_for(*gbuffer);
-        std::vector<float> ratios(gbuffer->pixel_count(), 0.0f);
+        // Pixels not cut this frame (reused) pass their guess on.
+        std::vector<float> ratios = guesses;
+        ratios.resize(gbuffer->pixel_count(), 0.0f);
         const std::uint64_t light_version = context.input_version("tree");
         const std::uint64_t geometry_version = accel->state().geometry_version;
         // Under a band split, a pixel's kept result is its previous band owner's, and bands move

@@ -206,8 +206,12 @@ ShadingStatistics lightcut_pixels(const PixelLightcutInputs& inputs, std::span<g
             pixel_of_lane[count++] = pixel;
             if (count == kTileLanes) cut();
           }
-        cut();
+        // Where pixels are skipped, a tile's few left would fill one lane or two of a vector
+        // that costs as much as a full one: they wait for the next tiles' (the result does not
+        // depend on which points share a vector, only the packets' coherence does).
+        if (inputs.skip.empty()) cut();
       }
+    cut();
   });
   ShadingStatistics total;
   for (const ShadingStatistics& s : per_macroblock) total.add(s);

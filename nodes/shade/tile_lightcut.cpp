@@ -113,21 +113,7 @@ light::detail::ClusterBounds<V> child_bounds(const light::NodeChildren& record, 
 
 // cos θ_x · G of one emitter at every lane's point, without visibility (0 behind either surface).
 V unshadowed_geometry(const Points& points, const light::EmitterGeometry& emitter) {
-  const V zero = splat(0.0f);
-  const Vec3<V>& p = points.at.position;
-  const Vec3<V> to_light{splat(emitter.position.x) - p.x, splat(emitter.position.y) - p.y,
-                         splat(emitter.position.z) - p.z};
-  const V distance_squared = light::detail::dot(to_light, to_light);
-  const V inverse_distance = splat(1.0f) / light::detail::square_root(distance_squared);
-  const V cos_at_point = light::detail::dot(points.at.axis, to_light) * inverse_distance;
-  Mask lit = less(splat(std::numeric_limits<float>::min()), distance_squared) & less(zero, cos_at_point);
-  V cos_at_light = splat(1.0f);
-  if (emitter.kind == light::EmitterKind::oriented_cosine) {
-    const Vec3<V> normal{splat(emitter.normal.x), splat(emitter.normal.y), splat(emitter.normal.z)};
-    cos_at_light = -light::detail::dot(normal, to_light) * inverse_distance;
-    lit &= less(zero, cos_at_light);
-  }
-  return select(lit, cos_at_point * cos_at_light / maximum(distance_squared, points.at.min_distance_squared), zero);
+  return light::detail::point_geometry(points.at.position, points.at.axis, emitter, points.at.min_distance_squared);
 }
 
 }  // namespace
