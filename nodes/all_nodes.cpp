@@ -17,6 +17,7 @@
 #include "nodes/shade/cached_indirect.h"
 #include "nodes/shade/direct_light.h"
 #include "nodes/shade/lightcut_constant.h"
+#include "nodes/shade/path_trace.h"
 #include "nodes/sink/mux.h"
 #include "nodes/sink/stream_nodes.h"
 
@@ -35,6 +36,7 @@ void register_all(graph::Registry& registry) {
   registry.add(shade::cached_indirect_descriptor());
   registry.add(shade::lightcut_constant_descriptor());
   registry.add(shade::brute_force_descriptor());
+  registry.add(shade::path_trace_descriptor());
   // image
   registry.add(image::tonemap_descriptor());
   // codec
