@@ -21,3 +21,4 @@ target_link_libraries(r2m_shade_fixture PUBLIC r2m_shade)
 
 r2m_test(shade_indirect_test SOURCES indirect_test.cpp LIBS r2m_shade_fixture)
 r2m_test(shade_path_trace_test SOURCES path_trace_test.cpp LIBS r2m_shade_fixture)
+r2m_test(shade_compensation_test SOURCES compensation_test.cpp LIBS r2m_shade_fixture)

@@ -5,14 +5,27 @@
 // lightcut shaders. Slow by design: pixels × VPLs shadow rays. Under mpirun it renders by
 // band (README "Distributed runs").
 //
-// | parameter    | type | default | range  | doc                                               |
-// |--------------|------|---------|--------|---------------------------------------------------|
-// | min_distance | real | 0.01    | 0..1   | distance clamp, fraction of the scene diagonal    |
-// | shadow_bias  | real | 1e-4    | 0..0.1 | ray origin offset, fraction of the scene diagonal |
+// Bias compensation (Kollig and Keller 2004), off by default. The clamp takes from every VPL
+// closer than d_min the share 1 − d²/d_min² of its light: the energy that would otherwise
+// come as bright blotches in corners. With `compensation` rays per pixel that energy comes
+// back, by path tracing instead of from the VPLs: cosine-distributed rays from the visible
+// point, no longer than d_min (beyond it nothing was clamped), and at each surface y they find,
+// the light y reflects (its direct light from the same emitter samples as direct_light and
+// every VPL, clamped) times the share the clamp took, 1 − d²/d_min². What it still lacks: the
+// clamp at y itself (one level, not recursive); what it adds: the light at y carries all the
+// VPLs' bounces, so the compensated paths may have one bounce more than photon_trace's
+// `bounces`. Its noise grows with d_min against the corners.
+//
+// | parameter    | type    | default | range   | doc                                                  |
+// |--------------|---------|---------|---------|------------------------------------------------------|
+// | min_distance | real    | 0.01    | 0..1    | distance clamp, fraction of the scene diagonal       |
+// | shadow_bias  | real    | 1e-4    | 0..0.1  | ray origin offset, fraction of the scene diagonal    |
+// | compensation | integer | 0       | 0..4096 | bias-compensation rays per pixel (0: the clamp only) |
+// | area_samples | integer | 64      | 1..4096 | emitter samples for the compensation's direct light  |
 //
 // Inputs: accel (accel), gbuffer (gbuffer), tree (light_tree), dynamic_vpls (dynamic_vpls,
 // optional). Outputs: radiance (radiance).
-// Counters: mean_cut_size (the VPL count), max_cut_size, shadow_rays; frame statistic
+// Counters: mean_cut_size (the VPL count), max_cut_size, shadow_rays, compensation_rays; frame statistic
 // mean_cut_size.
 //
 // Example:
@@ -21,21 +34,92 @@
 //           indirect.radiance -> frame.indirect]
 #include "nodes/shade/brute_force.h"
 
+#include <numbers>
+
+#include <oneapi/tbb/parallel_for.h>
+
 #include "graph/node.h"
 #include "nodes/accel/accel_update.h"
 #include "nodes/camera/eye_rays.h"
 #include "nodes/image/images.h"
 #include "nodes/light/light_payloads.h"
+#include "nodes/shade/direct_lighting.h"
+#include "nodes/shade/path_tracing.h"
 #include "nodes/shade/shading_outputs.h"
 
 namespace r2m::shade {
 namespace {
 
+// The energy the distance clamp took from the VPLs within d_min of each visible point, found
+// again by `rays` short cosine-distributed rays per pixel (see the header comment). Adds to
+// `radiance`; returns the rays cast (compensation rays and the shadow rays at their hits).
+std::uint64_t compensate_clamp(const accel::AccelState& accel, const camera::GBuffer& gbuffer,
+                               const LightArrays& lights, std::span<const light::Vpl> emitter_samples,
+                               float min_distance, float offset, int rays, std::span<glm::vec3> radiance,
+                               graph::RowBand band) {
+  band = band.clamped(gbuffer.height);
+  if (rays <= 0 || band.rows() == 0 || !(min_distance > 0.0f)) return 0;
+  const float min_distance_squared = light::detail::clamp_distance_squared(min_distance);
+  const DirectLightingOptions direct_options{.area_samples = static_cast<int>(emitter_samples.size()),
+                                             .min_distance = min_distance};
+  std::vector<std::uint64_t> per_row(static_cast<std::size_t>(band.rows()), 0);
+  oneapi::tbb::parallel_for(band.begin, band.end, [&](int row) {
+    std::uint64_t& cast = per_row[static_cast<std::size_t>(row - band.begin)];
+    for (int x = 0; x < gbuffer.width; ++x) {
+      const std::size_t pixel = static_cast<std::size_t>(row) * gbuffer.width + x;
+      if (!gbuffer.hit(pixel)) continue;
+      const glm::vec3 normal = gbuffer.shading_normal[pixel], geometric = gbuffer.geometric_normal[pixel];
+      const glm::vec3 origin = gbuffer.position[pixel] + geometric * offset;
+      const float sign = std::copysign(1.0f, normal.z);
+      const float a = -1.0f / (sign + normal.z), b = normal.x * normal.y * a;
+      const glm::vec3 tangent(1.0f + sign * normal.x * normal.x * a, sign * b, -sign * normal.x);
+      const glm::vec3 bitangent(b, sign + normal.y * normal.y * a, -normal.y);
+      glm::dvec3 sum(0.0);
+      for (int r = 0; r < rays; ++r) {
+        // The same streams as path_trace's, with their own seed: deterministic per pixel.
+        SampleStream random(pixel, static_cast<std::uint64_t>(r), 0x6b6b0204ull);
+        const float u1 = random.next(), u2 = random.next();
+        const float radius = std::sqrt(u1), phi = 2.0f * std::numbers::pi_v<float> * u2;
+        const glm::vec3 direction = glm::normalize(tangent * (radius * std::cos(phi)) +
+                                                   bitangent * (radius * std::sin(phi)) +
+                                                   normal * std::sqrt(std::max(0.0f, 1.0f - u1)));
+        if (!(glm::dot(direction, geometric) > 0.0f)) continue;
+        RTCHit hit;
+        float t = 0.0f;
+        ++cast;
+        if (!accel.intersect(origin, direction, 0.0f, min_distance, &hit, &t)) continue;
+        const accel::SurfaceHit surface = accel.surface(hit, direction, t, 0.0f);
+        if (!(std::max(surface.albedo.x, std::max(surface.albedo.y, surface.albedo.z)) > 0.0f)) continue;
+        const float share = 1.0f - t * t / min_distance_squared;
+        if (!(share > 0.0f)) continue;
+        glm::vec3 direct(0.0f);
+        cast += direct_radiance(accel, emitter_samples,
+                                {surface.position, surface.shading_normal, surface.albedo}, direct_options, offset,
+                                direct);
+        glm::dvec3 indirect(0.0);
+        if (!lights.empty())
+          cast += sum_lights(accel, lights, surface.position, surface.shading_normal, surface.geometric_normal,
+                             min_distance_squared, offset, indirect);
+        const glm::vec3 reflected =
+            direct + surface.albedo * std::numbers::inv_pi_v<float> * glm::vec3(indirect);
+        sum += glm::dvec3(reflected) * static_cast<double>(share);
+      }
+      // Cosine sampling of a diffuse reflector: (ρ/π) cos θ / (cos θ / π) = ρ per ray.
+      radiance[pixel] += gbuffer.albedo[pixel] * glm::vec3(sum / static_cast<double>(rays));
+    }
+  });
+  std::uint64_t total = 0;
+  for (std::uint64_t n : per_row) total += n;
+  return total;
+}
+
 class BruteForce : public graph::Node {
  public:
   explicit BruteForce(const graph::NodeSetup& setup)
       : min_distance_fraction_(static_cast<float>(setup.parameters.real("min_distance"))),
-        bias_fraction_(static_cast<float>(setup.parameters.real("shadow_bias"))) {}
+        bias_fraction_(static_cast<float>(setup.parameters.real("shadow_bias"))),
+        compensation_(static_cast<int>(setup.parameters.integer("compensation"))),
+        area_samples_(static_cast<int>(setup.parameters.integer("area_samples"))) {}
 
   void process(graph::Context& context) override {
     const auto accel = context.input<accel::AccelState>("accel");
@@ -52,6 +136,21 @@ class BruteForce : public graph::Node {
                                      context.band());
     const std::uint64_t dynamic_rays =
         add_dynamic_vpls(*accel, *gbuffer, dynamic.get(), min_distance, offset, radiance->pixels, context.band());
+    std::uint64_t compensation_rays = 0;
+    if (compensation_ > 0) {
+      // The VPLs all light the hits: the anchors of the tree and the dynamic ones alike.
+      LightArrays lights = tree && !tree->empty() ? light_arrays_of(*tree) : LightArrays{};
+      if (dynamic) {
+        const LightArrays more = light_arrays_of(dynamic->lights);
+        lights.emitters.insert(lights.emitters.end(), more.emitters.begin(), more.emitters.end());
+        lights.intensities.insert(lights.intensities.end(), more.intensities.begin(), more.intensities.end());
+      }
+      const std::vector<light::Vpl> emitter_samples =
+          sample_emitters(accel->scene(), accel->state(), area_samples_);
+      compensation_rays = compensate_clamp(*accel, *gbuffer, lights, emitter_samples, min_distance, offset,
+                                           compensation_, radiance->pixels, context.band());
+    }
+    context.counter("compensation_rays", static_cast<double>(compensation_rays));
     context.counter("mean_cut_size", statistics.mean_cut_size());
     context.counter("max_cut_size", statistics.max_cut_size);
     context.counter("shadow_rays", static_cast<double>(statistics.shadow_rays + dynamic_rays));
@@ -65,6 +164,8 @@ class BruteForce : public graph::Node {
  private:
   float min_distance_fraction_;
   float bias_fraction_;
+  int compensation_;
+  int area_samples_;
 };
 
 }  // namespace
@@ -82,7 +183,11 @@ const graph::NodeDescriptor& brute_force_descriptor() {
       .parameters = {{.name = "min_distance", .kind = graph::ParamKind::real, .default_value = "0.01", .min = 0,
                       .max = 1, .doc = "distance clamp as a fraction of the scene diagonal"},
                      {.name = "shadow_bias", .kind = graph::ParamKind::real, .default_value = "1e-4", .min = 0,
-                      .max = 0.1, .doc = "ray origin offset, fraction of the scene diagonal"}},
+                      .max = 0.1, .doc = "ray origin offset, fraction of the scene diagonal"},
+                     {.name = "compensation", .kind = graph::ParamKind::integer, .default_value = "0", .min = 0,
+                      .max = 4096, .doc = "bias-compensation rays per pixel: the energy the clamp takes, path traced (0: off)"},
+                     {.name = "area_samples", .kind = graph::ParamKind::integer, .default_value = "64", .min = 1,
+                      .max = 4096, .doc = "emitter samples for the compensation's direct light, as direct_light's"}},
       .create = &graph::create_node<BruteForce>};
   return descriptor;
 }
