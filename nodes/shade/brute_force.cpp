@@ -34,84 +34,16 @@
 //           indirect.radiance -> frame.indirect]
 #include "nodes/shade/brute_force.h"
 
-#include <numbers>
-
-#include <oneapi/tbb/parallel_for.h>
-
 #include "graph/node.h"
 #include "nodes/accel/accel_update.h"
 #include "nodes/camera/eye_rays.h"
 #include "nodes/image/images.h"
 #include "nodes/light/light_payloads.h"
 #include "nodes/shade/direct_lighting.h"
-#include "nodes/shade/path_tracing.h"
 #include "nodes/shade/shading_outputs.h"
 
 namespace r2m::shade {
 namespace {
-
-// The energy the distance clamp took from the VPLs within d_min of each visible point, found
-// again by `rays` short cosine-distributed rays per pixel (see the header comment). Adds to
-// `radiance`; returns the rays cast (compensation rays and the shadow rays at their hits).
-std::uint64_t compensate_clamp(const accel::AccelState& accel, const camera::GBuffer& gbuffer,
-                               const LightArrays& lights, std::span<const light::Vpl> emitter_samples,
-                               float min_distance, float offset, int rays, std::span<glm::vec3> radiance,
-                               graph::RowBand band) {
-  band = band.clamped(gbuffer.height);
-  if (rays <= 0 || band.rows() == 0 || !(min_distance > 0.0f)) return 0;
-  const float min_distance_squared = light::detail::clamp_distance_squared(min_distance);
-  const DirectLightingOptions direct_options{.area_samples = static_cast<int>(emitter_samples.size()),
-                                             .min_distance = min_distance};
-  std::vector<std::uint64_t> per_row(static_cast<std::size_t>(band.rows()), 0);
-  oneapi::tbb::parallel_for(band.begin, band.end, [&](int row) {
-    std::uint64_t& cast = per_row[static_cast<std::size_t>(row - band.begin)];
-    for (int x = 0; x < gbuffer.width; ++x) {
-      const std::size_t pixel = static_cast<std::size_t>(row) * gbuffer.width + x;
-      if (!gbuffer.hit(pixel)) continue;
-      const glm::vec3 normal = gbuffer.shading_normal[pixel], geometric = gbuffer.geometric_normal[pixel];
-      const glm::vec3 origin = gbuffer.position[pixel] + geometric * offset;
-      const float sign = std::copysign(1.0f, normal.z);
-      const float a = -1.0f / (sign + normal.z), b = normal.x * normal.y * a;
-      const glm::vec3 tangent(1.0f + sign * normal.x * normal.x * a, sign * b, -sign * normal.x);
-      const glm::vec3 bitangent(b, sign + normal.y * normal.y * a, -normal.y);
-      glm::dvec3 sum(0.0);
-      for (int r = 0; r < rays; ++r) {
-        // The same streams as path_trace's, with their own seed: deterministic per pixel.
-        SampleStream random(pixel, static_cast<std::uint64_t>(r), 0x6b6b0204ull);
-        const float u1 = random.next(), u2 = random.next();
-        const float radius = std::sqrt(u1), phi = 2.0f * std::numbers::pi_v<float> * u2;
-        const glm::vec3 direction = glm::normalize(tangent * (radius * std::cos(phi)) +
-                                                   bitangent * (radius * std::sin(phi)) +
-                                                   normal * std::sqrt(std::max(0.0f, 1.0f - u1)));
-        if (!(glm::dot(direction, geometric) > 0.0f)) continue;
-        RTCHit hit;
-        float t = 0.0f;
-        ++cast;
-        if (!accel.intersect(origin, direction, 0.0f, min_distance, &hit, &t)) continue;
-        const accel::SurfaceHit surface = accel.surface(hit, direction, t, 0.0f);
-        if (!(std::max(surface.albedo.x, std::max(surface.albedo.y, surface.albedo.z)) > 0.0f)) continue;
-        const float share = 1.0f - t * t / min_distance_squared;
-        if (!(share > 0.0f)) continue;
-        glm::vec3 direct(0.0f);
-        cast += direct_radiance(accel, emitter_samples,
-                                {surface.position, surface.shading_normal, surface.albedo}, direct_options, offset,
-                                direct);
-        glm::dvec3 indirect(0.0);
-        if (!lights.empty())
-          cast += sum_lights(accel, lights, surface.position, surface.shading_normal, surface.geometric_normal,
-                             min_distance_squared, offset, indirect);
-        const glm::vec3 reflected =
-            direct + surface.albedo * std::numbers::inv_pi_v<float> * glm::vec3(indirect);
-        sum += glm::dvec3(reflected) * static_cast<double>(share);
-      }
-      // Cosine sampling of a diffuse reflector: (ρ/π) cos θ / (cos θ / π) = ρ per ray.
-      radiance[pixel] += gbuffer.albedo[pixel] * glm::vec3(sum / static_cast<double>(rays));
-    }
-  });
-  std::uint64_t total = 0;
-  for (std::uint64_t n : per_row) total += n;
-  return total;
-}
 
 class BruteForce : public graph::Node {
  public:
@@ -147,8 +79,9 @@ class BruteForce : public graph::Node {
       }
       const std::vector<light::Vpl> emitter_samples =
           sample_emitters(accel->scene(), accel->state(), area_samples_);
-      compensation_rays = compensate_clamp(*accel, *gbuffer, lights, emitter_samples, min_distance, offset,
-                                           compensation_, radiance->pixels, context.band());
+      compensation_rays = compensate_clamp({accel.get(), gbuffer.get(), &lights, nullptr, {}, emitter_samples,
+                                            min_distance, offset, compensation_, context.band()},
+                                           radiance->pixels);
     }
     context.counter("compensation_rays", static_cast<double>(compensation_rays));
     context.counter("mean_cut_size", statistics.mean_cut_size());

@@ -28,7 +28,11 @@
 // VPLs on dynamic objects (`dynamic_vpls`) are not in the tree: they are summed per pixel as
 // plain instant radiosity, each with its shadow ray (16-wide Embree packets).
 // Bias control: distances are clamped at min_distance × the scene diagonal (the geometry term
-// G = cos θ_light / max(d², d_min²)), for tree, cache and dynamic VPLs alike.
+// G = cos θ_light / max(d², d_min²)), for tree, cache and dynamic VPLs alike. With
+// `compensation` rays per pixel, the light the clamp takes comes back by path tracing
+// (compensate_clamp, indirect_lighting.h: a lightcut of the tree at each hit), so that d_min
+// can be wide enough to remove the corner blotches of VPLs without darkening the corners; the
+// cuts' bounds are those of the clamped term they approximate, unchanged.
 //
 // | parameter          | type    | default         | range                     | doc                                                |
 // |--------------------|---------|-----------------|---------------------------|----------------------------------------------------|
@@ -46,11 +50,14 @@
 // | max_spacing        | real    | 32              | 1..1024                   | largest record radius a·R_i, pixels                |
 // | hemisphere_rays    | integer | 64              | 16..1024                  | rays per record for the harmonic mean distance     |
 // | reuse              | boolean | true            |                           | keep records across frames while that is correct   |
+// | compensation       | integer | 0               | 0..4096                   | bias-compensation rays per pixel (0: clamp only)   |
+// | area_samples       | integer | 64              | 1..4096                   | emitter samples for the compensation's direct light|
 //
 // Inputs: accel (accel), gbuffer (gbuffer), tree (light_tree), threshold (threshold_map,
 // optional), dynamic_vpls (dynamic_vpls, optional), direct (radiance, optional).
 // Outputs: radiance (radiance).
 // Counters: mean_cut_size, max_cut_size (over the records in view, or the pixels), shadow_rays,
+// compensation_rays,
 // and for the cache records_new, records_reused, records, hemisphere_rays. Frame statistic
 // mean_cut_size. Dumps: `--dump aux` cutsize and threshold PFMs, `--dump maps` cutsize PNG.
 //
@@ -67,6 +74,7 @@
 #include "nodes/camera/eye_rays.h"
 #include "nodes/image/images.h"
 #include "nodes/light/light_payloads.h"
+#include "nodes/shade/direct_lighting.h"
 #include "nodes/shade/frontier_memory.h"
 #include "nodes/shade/irradiance_cache.h"
 #include "nodes/shade/shading_outputs.h"
@@ -87,6 +95,8 @@ class CachedIndirect : public graph::Node {
         min_distance_fraction_(static_cast<float>(setup.parameters.real("min_distance"))),
         bias_fraction_(static_cast<float>(setup.parameters.real("shadow_bias"))),
         reuse_(setup.parameters.boolean("reuse")),
+        compensation_(static_cast<int>(setup.parameters.integer("compensation"))),
+        area_samples_(static_cast<int>(setup.parameters.integer("area_samples"))),
         cache_(IrradianceCacheOptions{
             .accuracy = static_cast<float>(setup.parameters.real("accuracy")),
             .min_spacing = static_cast<float>(setup.parameters.real("min_spacing")),
@@ -132,6 +142,17 @@ class CachedIndirect : public graph::Node {
                                  cut_sizes);
       }
     }
+
+    std::uint64_t compensation_rays = 0;
+    if (compensation_ > 0) {
+      const LightArrays outside_tree = dynamic ? light_arrays_of(dynamic->lights) : LightArrays{};
+      const std::vector<light::Vpl> emitter_samples = sample_emitters(accel->scene(), accel->state(), area_samples_);
+      compensation_rays = compensate_clamp({accel.get(), gbuffer.get(), &outside_tree, tree.get(), lightcut,
+                                            emitter_samples, lightcut.min_distance, offset, compensation_,
+                                            context.band()},
+                                           radiance->pixels);
+    }
+    context.counter("compensation_rays", static_cast<double>(compensation_rays));
 
     const graph::OutputFiles* files = context.files();
     const std::vector<float> steering =
@@ -190,6 +211,8 @@ class CachedIndirect : public graph::Node {
   float min_distance_fraction_;
   float bias_fraction_;
   bool reuse_;
+  int compensation_;
+  int area_samples_;
   IrradianceCache cache_;
   FrontierMemory frontiers_;  // where the per-pixel cuts ended, to start the next frame's there
   bool cache_valid_ = false;
@@ -241,7 +264,11 @@ const graph::NodeDescriptor& cached_indirect_descriptor() {
            {.name = "hemisphere_rays", .kind = graph::ParamKind::integer, .default_value = "64", .min = 16,
             .max = 1024, .doc = "rays per record for the harmonic mean distance"},
            {.name = "reuse", .kind = graph::ParamKind::boolean, .default_value = "true",
-            .doc = "keep records across frames while geometry and lighting are unchanged"}},
+            .doc = "keep records across frames while geometry and lighting are unchanged"},
+           {.name = "compensation", .kind = graph::ParamKind::integer, .default_value = "0", .min = 0, .max = 4096,
+            .doc = "bias-compensation rays per pixel: the energy the clamp takes, path traced (0: off)"},
+           {.name = "area_samples", .kind = graph::ParamKind::integer, .default_value = "64", .min = 1, .max = 4096,
+            .doc = "emitter samples for the compensation's direct light, as direct_light's"}},
       .create = &graph::create_node<CachedIndirect>,
       .check = [](const graph::NodeSetup& setup, std::vector<graph::ParameterProblem>& problems) {
         if (setup.parameters.real("min_spacing") > setup.parameters.real("max_spacing"))

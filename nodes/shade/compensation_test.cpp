@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
+#include <map>
 
 #include <gtest/gtest.h>
 #include <oneapi/tbb/global_control.h>
@@ -17,6 +18,7 @@
 #include "nodes/light/halton.h"
 #include "nodes/light/photon_tracing.h"
 #include "nodes/shade/brute_force.h"
+#include "nodes/shade/cached_indirect.h"
 #include "nodes/shade/shading_fixture.h"
 
 namespace r2m::shade {
@@ -57,12 +59,12 @@ struct Level {
   double mean = 0, max = 0;
 };
 
-Level brute_force(const Lit& lit, const std::string& min_distance, const std::string& compensation) {
-  graph::NodeHarness harness(brute_force_descriptor(),
-                             {{"min_distance", min_distance}, {"compensation", compensation}});
+Level shade(const graph::NodeDescriptor& descriptor, const Lit& lit, std::map<std::string, std::string> parameters) {
+  graph::NodeHarness harness(descriptor, parameters);
   harness.set_input<accel::AccelState>("accel", lit.frame.accel);
   harness.set_input<camera::GBuffer>("gbuffer", lit.frame.gbuffer);
   harness.set_input<light::LightTree>("tree", lit.tree);
+  if (descriptor.find_input("threshold")) harness.set_empty_input("threshold");
   harness.run(0);
   const auto image = harness.output<image::RadianceImage>("radiance");
   Level level;
@@ -78,6 +80,10 @@ Level brute_force(const Lit& lit, const std::string& min_distance, const std::st
   return level;
 }
 
+Level brute_force(const Lit& lit, const std::string& min_distance, const std::string& compensation) {
+  return shade(brute_force_descriptor(), lit, {{"min_distance", min_distance}, {"compensation", compensation}});
+}
+
 TEST(BiasCompensation, AWideClampLosesNoEnergy) {
   const Lit lit = cornell_box(32, 1500);
   const Level narrow = brute_force(lit, "0.005", "0");
@@ -88,6 +94,23 @@ TEST(BiasCompensation, AWideClampLosesNoEnergy) {
   // The wide clamp alone takes a share that shows; the compensation gives it back.
   EXPECT_LT(wide.mean, 0.97 * narrow.mean);
   EXPECT_NEAR(compensated.mean / narrow.mean, 1.0, 0.015);
+}
+
+TEST(BiasCompensation, LightcutsCompensateAsTheBruteForceSumDoes) {
+  // In cached_indirect the light at each compensation hit is a lightcut (the relative rule),
+  // not every VPL: within the lightcut's own error of the brute-force compensation.
+  const Lit lit = cornell_box(32, 1500);
+  const Level narrow = brute_force(lit, "0.005", "0");
+  const Level truth = brute_force(lit, "0.1", "32");
+  for (const char* strategy : {"per_pixel", "irradiance_cache"}) {
+    SCOPED_TRACE(strategy);
+    const Level wide = shade(cached_indirect_descriptor(), lit, {{"strategy", strategy}, {"min_distance", "0.1"}});
+    const Level cut = shade(cached_indirect_descriptor(), lit,
+                            {{"strategy", strategy}, {"min_distance", "0.1"}, {"compensation", "32"}});
+    EXPECT_LT(wide.mean, 0.97 * narrow.mean);
+    EXPECT_NEAR(cut.mean / truth.mean, 1.0, 0.02);
+    EXPECT_NEAR(cut.mean / narrow.mean, 1.0, 0.025);
+  }
 }
 
 TEST(BiasCompensation, SameBitsForAnyThreadCount) {

@@ -97,6 +97,31 @@ inline float pixel_size_at(const camera::GBuffer& gbuffer, float view_depth) {
   return 2.0f * view_depth * std::tan(0.5f * gbuffer.camera.fov_y) / static_cast<float>(gbuffer.height);
 }
 
+// Bias compensation of the distance clamp (Kollig and Keller 2004): the share 1 − d²/d_min²
+// of their light that the clamp takes from the VPLs closer than d_min to a point, found again
+// by `rays` cosine-distributed rays per pixel no longer than d_min (beyond it nothing was
+// clamped). At each surface y such a ray finds, the light y reflects toward the point: its
+// direct light from `emitter_samples` (as direct_light's) and its VPL light, either every VPL
+// of `lights` or a lightcut of `tree` with `lightcut` (then `lights` holds the lights outside
+// the tree, e.g. the dynamic VPLs, summed at y in full). The light at y is clamped in turn
+// (one level, not recursive) and carries all the VPLs' bounces, so a compensated path may have
+// one bounce more than photon_trace's `bounces`. Each pixel's rays come from its own
+// path_trace streams: the same bits for any thread count. Adds to `radiance`; returns the
+// rays cast (compensation rays and every shadow ray at their hits).
+struct ClampCompensation {
+  const accel::AccelState* accel = nullptr;
+  const camera::GBuffer* gbuffer = nullptr;
+  const LightArrays* lights = nullptr;     // summed in full at each hit (may be null)
+  const light::LightTree* tree = nullptr;  // a lightcut at each hit (may be null)
+  light::LightcutOptions lightcut;         // its options, when `tree` is given
+  std::span<const light::Vpl> emitter_samples;
+  float min_distance = 0.0f;  // d_min, scene units: the clamp being compensated
+  float ray_offset = 0.0f;
+  int rays = 0;
+  graph::RowBand rows;
+};
+std::uint64_t compensate_clamp(const ClampCompensation& inputs, std::span<glm::vec3> radiance);
+
 // Per-pixel results of a shading pass, and their statistics.
 struct ShadingStatistics {
   std::uint64_t shading_points = 0;  // lightcuts evaluated (pixels, or cache records)
