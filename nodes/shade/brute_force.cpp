@@ -5,14 +5,27 @@
 // lightcut shaders. Slow by design: pixels × VPLs shadow rays. Under mpirun it renders by
 // band (README "Distributed runs").
 //
-// | parameter    | type | default | range  | doc                                               |
-// |--------------|------|---------|--------|---------------------------------------------------|
-// | min_distance | real | 0.01    | 0..1   | distance clamp, fraction of the scene diagonal    |
-// | shadow_bias  | real | 1e-4    | 0..0.1 | ray origin offset, fraction of the scene diagonal |
+// Bias compensation (Kollig and Keller 2004), off by default. The clamp takes from every VPL
+// closer than d_min the share 1 − d²/d_min² of its light: the energy that would otherwise
+// come as bright blotches in corners. With `compensation` rays per pixel that energy comes
+// back, by path tracing instead of from the VPLs: cosine-distributed rays from the visible
+// point, no longer than d_min (beyond it nothing was clamped), and at each surface y they find,
+// the light y reflects (its direct light from the same emitter samples as direct_light and
+// every VPL, clamped) times the share the clamp took, 1 − d²/d_min². What it still lacks: the
+// clamp at y itself (one level, not recursive); what it adds: the light at y carries all the
+// VPLs' bounces, so the compensated paths may have one bounce more than photon_trace's
+// `bounces`. Its noise grows with d_min against the corners.
+//
+// | parameter    | type    | default | range   | doc                                                  |
+// |--------------|---------|---------|---------|------------------------------------------------------|
+// | min_distance | real    | 0.01    | 0..1    | distance clamp, fraction of the scene diagonal       |
+// | shadow_bias  | real    | 1e-4    | 0..0.1  | ray origin offset, fraction of the scene diagonal    |
+// | compensation | integer | 0       | 0..4096 | bias-compensation rays per pixel (0: the clamp only) |
+// | area_samples | integer | 64      | 1..4096 | emitter samples for the compensation's direct light  |
 //
 // Inputs: accel (accel), gbuffer (gbuffer), tree (light_tree), dynamic_vpls (dynamic_vpls,
 // optional). Outputs: radiance (radiance).
-// Counters: mean_cut_size (the VPL count), max_cut_size, shadow_rays; frame statistic
+// Counters: mean_cut_size (the VPL count), max_cut_size, shadow_rays, compensation_rays; frame statistic
 // mean_cut_size.
 //
 // Example:
@@ -26,6 +39,7 @@
 #include "nodes/camera/eye_rays.h"
 #include "nodes/image/images.h"
 #include "nodes/light/light_payloads.h"
+#include "nodes/shade/direct_lighting.h"
 #include "nodes/shade/shading_outputs.h"
 
 namespace r2m::shade {
@@ -35,7 +49,9 @@ class BruteForce : public graph::Node {
  public:
   explicit BruteForce(const graph::NodeSetup& setup)
       : min_distance_fraction_(static_cast<float>(setup.parameters.real("min_distance"))),
-        bias_fraction_(static_cast<float>(setup.parameters.real("shadow_bias"))) {}
+        bias_fraction_(static_cast<float>(setup.parameters.real("shadow_bias"))),
+        compensation_(static_cast<int>(setup.parameters.integer("compensation"))),
+        area_samples_(static_cast<int>(setup.parameters.integer("area_samples"))) {}
 
   void process(graph::Context& context) override {
     const auto accel = context.input<accel::AccelState>("accel");
@@ -52,6 +68,22 @@ class BruteForce : public graph::Node {
                                      context.band());
     const std::uint64_t dynamic_rays =
         add_dynamic_vpls(*accel, *gbuffer, dynamic.get(), min_distance, offset, radiance->pixels, context.band());
+    std::uint64_t compensation_rays = 0;
+    if (compensation_ > 0) {
+      // The VPLs all light the hits: the anchors of the tree and the dynamic ones alike.
+      LightArrays lights = tree && !tree->empty() ? light_arrays_of(*tree) : LightArrays{};
+      if (dynamic) {
+        const LightArrays more = light_arrays_of(dynamic->lights);
+        lights.emitters.insert(lights.emitters.end(), more.emitters.begin(), more.emitters.end());
+        lights.intensities.insert(lights.intensities.end(), more.intensities.begin(), more.intensities.end());
+      }
+      const std::vector<light::Vpl> emitter_samples =
+          sample_emitters(accel->scene(), accel->state(), area_samples_);
+      compensation_rays = compensate_clamp({accel.get(), gbuffer.get(), &lights, nullptr, {}, emitter_samples,
+                                            min_distance, offset, compensation_, context.band()},
+                                           radiance->pixels);
+    }
+    context.counter("compensation_rays", static_cast<double>(compensation_rays));
     context.counter("mean_cut_size", statistics.mean_cut_size());
     context.counter("max_cut_size", statistics.max_cut_size);
     context.counter("shadow_rays", static_cast<double>(statistics.shadow_rays + dynamic_rays));
@@ -65,6 +97,8 @@ class BruteForce : public graph::Node {
  private:
   float min_distance_fraction_;
   float bias_fraction_;
+  int compensation_;
+  int area_samples_;
 };
 
 }  // namespace
@@ -82,7 +116,11 @@ const graph::NodeDescriptor& brute_force_descriptor() {
       .parameters = {{.name = "min_distance", .kind = graph::ParamKind::real, .default_value = "0.01", .min = 0,
                       .max = 1, .doc = "distance clamp as a fraction of the scene diagonal"},
                      {.name = "shadow_bias", .kind = graph::ParamKind::real, .default_value = "1e-4", .min = 0,
-                      .max = 0.1, .doc = "ray origin offset, fraction of the scene diagonal"}},
+                      .max = 0.1, .doc = "ray origin offset, fraction of the scene diagonal"},
+                     {.name = "compensation", .kind = graph::ParamKind::integer, .default_value = "0", .min = 0,
+                      .max = 4096, .doc = "bias-compensation rays per pixel: the energy the clamp takes, path traced (0: off)"},
+                     {.name = "area_samples", .kind = graph::ParamKind::integer, .default_value = "64", .min = 1,
+                      .max = 4096, .doc = "emitter samples for the compensation's direct light, as direct_light's"}},
       .create = &graph::create_node<BruteForce>};
   return descriptor;
 }
