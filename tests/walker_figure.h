@@ -128,7 +128,9 @@ inline std::string walker_gltf() {
                                {"JOINTS_0", gltf.accessor(joint_indices, "VEC4")},
                                {"WEIGHTS_0", gltf.accessor(weights, "VEC4")}};
   const int breath_accessor = gltf.sparse_accessor(vertex_count, "VEC3", breath_vertices, breath);
-  gltf.add("materials", {{"name", "skin"}, {"pbrMetallicRoughness", {{"baseColorFactor", {0.8, 0.6, 0.5, 1.0}}}}});
+  // Skin is no metal: glTF's default metallicFactor is 1.
+  gltf.add("materials", {{"name", "skin"},
+                         {"pbrMetallicRoughness", {{"baseColorFactor", {0.8, 0.6, 0.5, 1.0}}, {"metallicFactor", 0.0}}}});
   gltf.add("meshes", {{"name", "mannequin"},
                       {"primitives", {{{"attributes", attributes},
                                        {"indices", gltf.accessor(indices, "SCALAR")},

@@ -50,14 +50,19 @@ class TempDir {
   fs::path path_;
 };
 
+const char* kLight = "lights: [{type: point, position: [0, 0, 4], intensity: 1}]\n";
+
 // Loads `gltf` as the one object of a scene; `object_keys` adds keys to the object's YAML.
 std::shared_ptr<const Scene> load(const GltfBuilder& gltf, const std::string& object_keys = "") {
   TempDir dir;
   dir.write("model.gltf", gltf.text());
   // A scene camera would replace the file's.
   const bool file_camera = object_keys.find("use_camera") != std::string::npos;
+  // A scene needs a light source; one the file does not bring is added to the YAML.
+  const bool file_lights = gltf.json.contains("extensions") && gltf.json["extensions"].contains("KHR_lights_punctual");
   return load_scene(dir.write("scene.yaml", "objects:\n  - {name: m, mesh: model.gltf" + object_keys + "}\n" +
-                                                (file_camera ? "" : "camera: {keys: [{position: [0, 0, 5], target: [0, 0, 0]}]}\n")));
+                                                (file_camera ? "" : "camera: {keys: [{position: [0, 0, 5], target: [0, 0, 0]}]}\n") +
+                                                (file_lights ? "" : std::string(kLight))));
 }
 
 std::string load_error(const GltfBuilder& gltf) {
@@ -346,7 +351,8 @@ TEST(GltfAnimation, WrapLoopRepeatsTheFileAnimationAndClampHolds) {
   try {
     TempDir dir;
     load_scene(dir.write("scene.yaml", "objects:\n  - {name: b, box: {size: 1}, material: m, wrap: loop}\n"
-                                       "materials: {m: {albedo: 1}}\ncamera: {keys: [{position: [0, 0, 5], target: [0, 0, 0]}]}\n"));
+                                       "materials: {m: {albedo: 1}}\ncamera: {keys: [{position: [0, 0, 5], target: [0, 0, 0]}]}\n" +
+                                       std::string(kLight)));
     ADD_FAILURE() << "wrap on a box loaded";
   } catch (const SceneError& error) {
     EXPECT_NE(std::string(error.what()).find("glTF file's own animations"), std::string::npos) << error.what();
@@ -432,7 +438,8 @@ TEST(GltfHonesty, BinaryFilesLoadAndTheirRequiredExtensionsAreChecked) {
   TempDir dir;
   dir.write("model.glb", glb(gltf));
   const auto scene = load_scene(dir.write("scene.yaml", "objects:\n  - {name: m, mesh: model.glb}\n"
-                                                        "camera: {keys: [{position: [0, 0, 5], target: [0, 0, 0]}]}\n"));
+                                                        "camera: {keys: [{position: [0, 0, 5], target: [0, 0, 0]}]}\n" +
+                                                        std::string(kLight)));
   EXPECT_EQ(scene->triangle_count(), 2u);
   gltf.json["extensionsRequired"] = {"EXT_meshopt_compression"};
   dir.write("model.glb", glb(gltf));

@@ -1,35 +1,25 @@
-// Scene YAML loader (format: nodes/scene/README.md). Meshes come from OBJ/MTL (tinyobjloader),
-// glTF 2.0 (tinygltf) or procedural primitives; every input error becomes a SceneError naming
-// the file and, where the format has lines, the line.
+// Scene YAML loader (format: nodes/scene/README.md): the scene's structure (objects, lights,
+// camera) and the reading of one file end to end. Meshes come from OBJ/MTL (obj_loader.cpp),
+// glTF 2.0 (gltf_loader.cpp) or procedural primitives; materials from material_reader.cpp.
+// Structural errors stop the reading at once; bad values are collected (Context::errors) and
+// reported together, each with its file and line, once the whole scene is read.
 #include <algorithm>
 #include <array>
-#include <cstring>
 #include <cmath>
-#include <cstdlib>
 #include <fstream>
-#include <map>
-#include <set>
 #include <sstream>
-#include <unordered_map>
 
 #include <fmt/format.h>
 #include <glm/gtc/matrix_transform.hpp>
-#include <glm/gtc/quaternion.hpp>
-#include <glm/gtx/matrix_decompose.hpp>
 #include <spdlog/spdlog.h>
-// File-local stb_image, so no other library linking its own copy can clash with it.
-#define STB_IMAGE_STATIC
-#define STB_IMAGE_IMPLEMENTATION
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wunused-function"
-#include <stb_image.h>
-#pragma GCC diagnostic pop
-#include <tiny_obj_loader.h>
 #include <yaml-cpp/yaml.h>
 
 #include "nodes/scene/loader_internal.h"
+#include "nodes/scene/material_checks.h"
+#include "nodes/scene/material_reader.h"
 #include "nodes/scene/primitives.h"
 #include "nodes/scene/scene.h"
+#include "nodes/scene/yaml_fields.h"
 
 namespace r2m::scene {
 
@@ -42,278 +32,35 @@ void warn(Context& ctx, const std::string& message) {
   ctx.scene->statistics.warnings.push_back(message);
 }
 
+void defer_error(Context& ctx, Place place, std::string message) {
+  ctx.errors.push_back({std::move(place), std::move(message)});
+}
+
+void throw_deferred_errors(const Context& ctx) {
+  if (ctx.errors.empty()) return;
+  const Located& first = ctx.errors.front();
+  std::string message = first.message;
+  if (ctx.errors.size() > 1) {
+    message += fmt::format("\n  and {} more problem{}:", ctx.errors.size() - 1, ctx.errors.size() == 2 ? "" : "s");
+    for (std::size_t i = 1; i < ctx.errors.size(); ++i) {
+      const Located& e = ctx.errors[i];
+      message += std::string("\n  ") + SceneError(e.place.file, e.place.line, e.place.column, e.message).what();
+    }
+  }
+  throw SceneError(first.place.file, first.place.line, first.place.column, message);
+}
+
 }  // namespace loading
 
 namespace {
 
 using namespace loading;
 
-// ---------------------------------------------------------------------------------------------
-// YAML helpers: every error carries the mark of the offending node.
-
-[[noreturn]] void fail_at(const Context& ctx, const YAML::Node& node, const std::string& message) {
-  const YAML::Mark mark = node.Mark();
-  throw SceneError(ctx.file.string(), mark.line >= 0 ? mark.line + 1 : 0, mark.column >= 0 ? mark.column + 1 : 0,
-                   message);
-}
-
-void check_keys(const Context& ctx, const YAML::Node& node, std::initializer_list<const char*> allowed,
-                const char* what) {
-  if (!node.IsMap()) fail_at(ctx, node, fmt::format("{} must be a mapping", what));
-  for (const auto& entry : node) {
-    const std::string key = entry.first.as<std::string>();
-    if (std::none_of(allowed.begin(), allowed.end(), [&](const char* a) { return key == a; })) {
-      std::string list;
-      for (const char* a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
-      fail_at(ctx, entry.first, fmt::format("unknown key '{}' in {} (allowed: {})", key, what, list));
-    }
-  }
-}
-
-double read_number(const Context& ctx, const YAML::Node& node, const char* what) {
-  try {
-    const double value = node.as<double>();
-    if (!std::isfinite(value)) fail_at(ctx, node, fmt::format("{} must be finite", what));
-    return value;
-  } catch (const YAML::Exception&) {
-    fail_at(ctx, node, fmt::format("{} must be a number", what));
-  }
-}
-
-float read_float(const Context& ctx, const YAML::Node& node, const char* what) {
-  return static_cast<float>(read_number(ctx, node, what));
-}
-
-// A vec3 from [x, y, z], or from a scalar s as (s, s, s) where `scalar_ok`.
-glm::vec3 read_vec3(const Context& ctx, const YAML::Node& node, const char* what, bool scalar_ok = false) {
-  if (scalar_ok && node.IsScalar()) return glm::vec3(read_float(ctx, node, what));
-  if (!node.IsSequence() || node.size() != 3) fail_at(ctx, node, fmt::format("{} must be [x, y, z]", what));
-  return {read_float(ctx, node[0], what), read_float(ctx, node[1], what), read_float(ctx, node[2], what)};
-}
-
-glm::vec2 read_vec2(const Context& ctx, const YAML::Node& node, const char* what) {
-  if (node.IsScalar()) return glm::vec2(read_float(ctx, node, what));
-  if (!node.IsSequence() || node.size() != 2) fail_at(ctx, node, fmt::format("{} must be [u, v] or a number", what));
-  return {read_float(ctx, node[0], what), read_float(ctx, node[1], what)};
-}
-
-std::string read_string(const Context& ctx, const YAML::Node& node, const char* what) {
-  if (!node.IsScalar()) fail_at(ctx, node, fmt::format("{} must be a string", what));
-  return node.as<std::string>();
-}
-
-bool read_bool(const Context& ctx, const YAML::Node& node, const char* what) {
-  try {
-    return node.as<bool>();
-  } catch (const YAML::Exception&) {
-    fail_at(ctx, node, fmt::format("{} must be true or false", what));
-  }
-}
-
-TimeWrap read_wrap(const Context& ctx, const YAML::Node& node) {
-  const std::string value = read_string(ctx, node, "wrap");
-  if (value == "clamp") return TimeWrap::clamp;
-  if (value == "loop") return TimeWrap::loop;
-  if (value == "ping_pong") return TimeWrap::ping_pong;
-  fail_at(ctx, node, fmt::format("unknown wrap '{}' (clamp, loop, ping_pong)", value));
-}
-
-glm::quat read_rotation(const Context& ctx, const YAML::Node& node) {
-  check_keys(ctx, node, {"axis", "degrees", "euler_degrees", "quaternion"}, "rotate");
-  if (node["quaternion"]) {
-    const YAML::Node q = node["quaternion"];
-    if (!q.IsSequence() || q.size() != 4) fail_at(ctx, q, "quaternion must be [w, x, y, z]");
-    const glm::quat value(read_float(ctx, q[0], "quaternion"), read_float(ctx, q[1], "quaternion"),
-                          read_float(ctx, q[2], "quaternion"), read_float(ctx, q[3], "quaternion"));
-    if (glm::length(value) < 1e-6f) fail_at(ctx, q, "quaternion must not be zero");
-    return glm::normalize(value);
-  }
-  if (node["euler_degrees"]) {
-    // glm's Euler constructor: rotation about x, then y, then z (extrinsic).
-    return glm::quat(glm::radians(read_vec3(ctx, node["euler_degrees"], "euler_degrees")));
-  }
-  if (node["axis"] && node["degrees"]) {
-    const glm::vec3 axis = read_vec3(ctx, node["axis"], "axis");
-    if (glm::length(axis) < 1e-6f) fail_at(ctx, node["axis"], "rotation axis must not be zero");
-    return glm::angleAxis(glm::radians(read_float(ctx, node["degrees"], "degrees")), glm::normalize(axis));
-  }
-  fail_at(ctx, node, "rotate needs {axis, degrees}, euler_degrees or quaternion");
-}
-
-TransformTrack read_transform(const Context& ctx, const YAML::Node& node) {
-  check_keys(ctx, node, {"translate", "rotate", "scale"}, "transform");
-  TransformTrack track;
-  if (node["translate"]) track.translation = read_vec3(ctx, node["translate"], "translate");
-  if (node["rotate"]) track.rotation = read_rotation(ctx, node["rotate"]);
-  if (node["scale"]) track.scale = read_vec3(ctx, node["scale"], "scale", true);
-  return track;
-}
-
-TransformTrack read_animation(const Context& ctx, const YAML::Node& node) {
-  check_keys(ctx, node, {"wrap", "keys"}, "animation");
-  TransformTrack track;
-  if (node["wrap"]) track.wrap = read_wrap(ctx, node["wrap"]);
-  const YAML::Node keys = node["keys"];
-  if (!keys || !keys.IsSequence() || keys.size() == 0) fail_at(ctx, node, "animation needs a non-empty 'keys' list");
-  double previous = -std::numeric_limits<double>::infinity();
-  for (const YAML::Node& key : keys) {
-    check_keys(ctx, key, {"time", "translate", "rotate", "scale"}, "animation key");
-    if (!key["time"]) fail_at(ctx, key, "animation key needs 'time'");
-    const double time = read_number(ctx, key["time"], "time");
-    if (time < previous) fail_at(ctx, key["time"], "animation keys must be sorted by time");
-    previous = time;
-    if (key["translate"]) track.translation_keys.push_back({time, read_vec3(ctx, key["translate"], "translate")});
-    if (key["rotate"]) track.rotation_keys.push_back({time, read_rotation(ctx, key["rotate"])});
-    if (key["scale"]) track.scale_keys.push_back({time, read_vec3(ctx, key["scale"], "scale", true)});
-  }
-  return track;
-}
-
-}  // namespace
-
-namespace loading {
-
-// ---------------------------------------------------------------------------------------------
-// Files
-
-// Relative paths resolve against the scene file's folder, then each R2M_ASSETS folder.
-std::optional<fs::path> resolve(const Context& ctx, const fs::path& folder, const std::string& name) {
-  const fs::path relative(name);
-  if (relative.is_absolute()) return fs::exists(relative) ? std::optional<fs::path>(relative) : std::nullopt;
-  if (fs::exists(folder / relative)) return fs::weakly_canonical(folder / relative);
-  for (const fs::path& root : ctx.search_path)
-    if (fs::exists(root / relative)) return fs::weakly_canonical(root / relative);
-  return std::nullopt;
-}
-
-std::string search_description(const Context& ctx, const fs::path& folder) {
-  std::string text = folder.string();
-  for (const fs::path& root : ctx.search_path) text += ", " + root.string();
-  if (ctx.search_path.empty()) text += " (R2M_ASSETS unset)";
-  return text;
-}
-
-float srgb_to_linear(float c) { return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f); }
-
-const std::array<float, 256>& srgb_table() {
-  static const std::array<float, 256> table = [] {
-    std::array<float, 256> t{};
-    for (int i = 0; i < 256; ++i) t[i] = srgb_to_linear(static_cast<float>(i) / 255.0f);
-    return t;
-  }();
-  return table;
-}
-
-Texture texture_from_bytes(std::string name, int width, int height, int channels, const unsigned char* data) {
-  const auto& table = srgb_table();
-  std::vector<glm::vec3> texels(static_cast<std::size_t>(width) * height);
-  for (std::size_t i = 0; i < texels.size(); ++i) {
-    const unsigned char* p = data + i * static_cast<std::size_t>(channels);
-    texels[i] = channels >= 3 ? glm::vec3(table[p[0]], table[p[1]], table[p[2]]) : glm::vec3(table[p[0]]);
-  }
-  return Texture(std::move(name), width, height, std::move(texels));
-}
-
-// Loads (once per resolved path) an sRGB image as a texture. `referrer` names the file whose
-// reference it was, for the error message.
-int load_texture(Context& ctx, const fs::path& folder, const std::string& name, const std::string& referrer,
-                 int line) {
-  const auto path = resolve(ctx, folder, name);
-  const std::string key = path ? path->string() : "missing:" + name;
-  if (auto it = ctx.texture_by_path.find(key); it != ctx.texture_by_path.end()) return it->second;
-  Scene& scene = *ctx.scene;
-  int width = 0, height = 0, channels = 0;
-  unsigned char* data = path ? stbi_load(path->c_str(), &width, &height, &channels, 0) : nullptr;
-  if (!data) {
-    const std::string reason =
-        path ? fmt::format("cannot decode texture '{}' ({})", path->string(), stbi_failure_reason())
-             : fmt::format("texture file '{}' not found (searched {})", name, search_description(ctx, folder));
-    if (ctx.options.missing_textures == MissingTexturePolicy::error) throw SceneError(referrer, line, 0, reason);
-    warn(ctx, fmt::format("{}: {}; using a magenta stand-in", referrer, reason));
-    scene.textures.push_back(Texture::missing(name));
-  } else {
-    scene.textures.push_back(texture_from_bytes(key, width, height, channels, data));
-    stbi_image_free(data);
-  }
-  const int index = static_cast<int>(scene.textures.size()) - 1;
-  ctx.texture_by_path[key] = index;
-  return index;
-}
-
-// ---------------------------------------------------------------------------------------------
-// Materials
-
-std::uint32_t add_material(Context& ctx, Material material) {
-  const std::uint32_t index = static_cast<std::uint32_t>(ctx.scene->materials.size());
-  ctx.material_by_name[material.name] = index;
-  ctx.scene->materials.push_back(std::move(material));
-  return index;
-}
-
-std::uint32_t default_material(Context& ctx) {
-  if (auto it = ctx.material_by_name.find("default"); it != ctx.material_by_name.end()) return it->second;
-  Material material;
-  material.name = "default";
-  return add_material(ctx, material);
-}
-
-}  // namespace loading
-
-namespace {
-
 std::uint32_t find_material(const Context& ctx, const YAML::Node& node) {
   const std::string name = read_string(ctx, node, "material");
   auto it = ctx.material_by_name.find(name);
   if (it == ctx.material_by_name.end()) fail_at(ctx, node, fmt::format("unknown material '{}'", name));
   return it->second;
-}
-
-void read_pattern_colors(const Context& ctx, const YAML::Node& node, Material& material) {
-  if (!node.IsSequence() || node.size() != 2) fail_at(ctx, node, "colors must be [[r, g, b], [r, g, b]]");
-  material.pattern_colors[0] = read_vec3(ctx, node[0], "colors", true);
-  material.pattern_colors[1] = read_vec3(ctx, node[1], "colors", true);
-}
-
-Material read_material(Context& ctx, const std::string& name, const YAML::Node& node) {
-  check_keys(ctx, node, {"albedo", "emission", "texture", "checker", "noise"}, "material");
-  Material material;
-  material.name = name;
-  const int patterns = (node["texture"] ? 1 : 0) + (node["checker"] ? 1 : 0) + (node["noise"] ? 1 : 0);
-  if (patterns > 1) fail_at(ctx, node, "a material takes at most one of texture, checker, noise");
-  // A pattern carries the colour itself unless an albedo tints it.
-  material.albedo = node["albedo"] ? read_vec3(ctx, node["albedo"], "albedo", true) : glm::vec3(patterns ? 1.0f : 0.8f);
-  if (node["emission"]) material.emission = read_vec3(ctx, node["emission"], "emission", true);
-  if (node["texture"]) {
-    material.pattern = AlbedoPattern::image;
-    const YAML::Node texture = node["texture"];
-    material.texture = load_texture(ctx, ctx.folder, read_string(ctx, texture, "texture"), ctx.file.string(),
-                                    texture.Mark().line + 1);
-  }
-  if (node["checker"]) {
-    const YAML::Node checker = node["checker"];
-    check_keys(ctx, checker, {"scale", "colors"}, "checker");
-    material.pattern = AlbedoPattern::checker;
-    if (checker["scale"]) material.pattern_scale = read_vec2(ctx, checker["scale"], "scale");
-    if (checker["colors"]) read_pattern_colors(ctx, checker["colors"], material);
-  }
-  if (node["noise"]) {
-    const YAML::Node noise = node["noise"];
-    check_keys(ctx, noise, {"scale", "colors", "octaves", "seed"}, "noise");
-    material.pattern = AlbedoPattern::noise;
-    if (noise["scale"]) material.pattern_scale = read_vec2(ctx, noise["scale"], "scale");
-    if (noise["colors"]) read_pattern_colors(ctx, noise["colors"], material);
-    // Clamped as doubles: a float-to-integer conversion out of range is undefined (the scene
-    // fuzzer found a seed of -17).
-    if (noise["octaves"])
-      material.noise_octaves = static_cast<int>(std::clamp(read_number(ctx, noise["octaves"], "octaves"), 1.0, 12.0));
-    if (noise["seed"]) {
-      const double seed = read_number(ctx, noise["seed"], "seed");
-      if (!(seed >= 0.0 && seed <= 4294967295.0))
-        fail_at(ctx, noise["seed"], "noise seed must be an integer from 0 to 4294967295");
-      material.noise_seed = static_cast<std::uint32_t>(seed);
-    }
-  }
-  return material;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -383,209 +130,6 @@ void apply_transform(TriangleMesh& mesh, const glm::mat4& m) {
     for (auto& t : mesh.triangles) std::swap(t.y, t.z);
 }
 
-// Line numbers of the 'v' and 'f' records of an OBJ, and the first non-finite vertex: tinyobjloader
-// reports neither lines nor NaN (it reads "nan" as 0), so this pass supplies both.
-struct ObjLines {
-  std::vector<std::uint32_t> vertex_lines;
-  std::vector<std::uint32_t> face_lines;
-};
-
-ObjLines scan_obj(const fs::path& path) {
-  ObjLines lines;
-  std::ifstream in(path, std::ios::binary);
-  std::string line;
-  std::uint32_t number = 0;
-  while (std::getline(in, line)) {
-    ++number;
-    std::size_t i = line.find_first_not_of(" \t");
-    if (i == std::string::npos || i + 1 >= line.size()) continue;
-    if (line[i] == 'v' && (line[i + 1] == ' ' || line[i + 1] == '\t')) {
-      lines.vertex_lines.push_back(number);
-      const char* p = line.c_str() + i + 1;
-      for (int component = 0; component < 3; ++component) {
-        char* end = nullptr;
-        const float value = std::strtof(p, &end);
-        if (end == p) break;
-        if (!std::isfinite(value))
-          throw SceneError(path.string(), static_cast<int>(number), 0,
-                           fmt::format("vertex {} has a non-finite coordinate", lines.vertex_lines.size()));
-        p = end;
-      }
-    } else if (line[i] == 'f' && (line[i + 1] == ' ' || line[i + 1] == '\t')) {
-      lines.face_lines.push_back(number);
-    }
-  }
-  return lines;
-}
-
-// A welded vertex: position, texture coordinate and normal indices of an OBJ corner.
-struct WeldKey {
-  std::uint32_t vertex;
-  std::int32_t texcoord;
-  std::uint64_t normal;
-  bool operator==(const WeldKey&) const = default;
-};
-
-struct WeldKeyHash {
-  std::size_t operator()(const WeldKey& k) const {
-    std::uint64_t h = k.vertex * 0x9E3779B97F4A7C15ull;
-    h ^= (static_cast<std::uint64_t>(static_cast<std::uint32_t>(k.texcoord)) + 0x632BE59BD9B4E019ull) * 0xC2B2AE3D27D4EB4Full;
-    h ^= (k.normal + 0x165667B19E3779F9ull) * 0xD6E8FEB86659FD93ull;
-    return static_cast<std::size_t>(h ^ (h >> 29));
-  }
-};
-
-TriangleMesh load_obj(Context& ctx, const fs::path& path, const MeshAssignment& assignment) {
-  const std::string file = path.string();
-  const ObjLines lines = scan_obj(path);
-  tinyobj::ObjReaderConfig config;
-  config.triangulate = false;
-  config.vertex_color = false;
-  config.mtl_search_path = path.parent_path().string();
-  tinyobj::ObjReader reader;
-  if (!reader.ParseFromFile(file, config)) throw SceneError(file, 0, 0, "cannot parse OBJ: " + reader.Error());
-  if (!reader.Warning().empty()) {
-    std::istringstream warnings(reader.Warning());
-    for (std::string w; std::getline(warnings, w);) {
-      if (w.empty()) continue;
-      spdlog::warn("{}: {}", file, w);
-      ctx.scene->statistics.warnings.push_back(file + ": " + w);
-    }
-  }
-  const tinyobj::attrib_t& attrib = reader.GetAttrib();
-  const auto& shapes = reader.GetShapes();
-  const auto& file_materials = reader.GetMaterials();
-
-  // File material -> scene material: the override table first, else converted from the MTL.
-  const fs::path mtl_folder = path.parent_path();
-  std::vector<std::uint32_t> material_map(file_materials.size());
-  for (std::size_t m = 0; m < file_materials.size(); ++m) {
-    const tinyobj::material_t& source = file_materials[m];
-    if (auto it = assignment.by_name.find(source.name); it != assignment.by_name.end()) {
-      material_map[m] = it->second;
-      continue;
-    }
-    if (assignment.all) {
-      material_map[m] = *assignment.all;
-      continue;
-    }
-    Material material;
-    material.name = path.stem().string() + "/" + source.name;
-    material.albedo = glm::vec3(source.diffuse[0], source.diffuse[1], source.diffuse[2]);
-    material.emission = glm::vec3(source.emission[0], source.emission[1], source.emission[2]);
-    if (!source.diffuse_texname.empty()) {
-      material.pattern = AlbedoPattern::image;
-      std::string texture_name = source.diffuse_texname;
-      std::replace(texture_name.begin(), texture_name.end(), '\\', '/');
-      material.texture = load_texture(ctx, mtl_folder, texture_name, (mtl_folder / "(mtllib)").string(), 0);
-    }
-    material_map[m] = add_material(ctx, material);
-  }
-
-  TriangleMesh mesh;
-  const std::size_t vertex_count = attrib.vertices.size() / 3;
-  const std::size_t normal_count = attrib.normals.size() / 3;
-  const std::size_t uv_count = attrib.texcoords.size() / 2;
-  // Welds (position, normal, uv) triples; faces without normals get flat ones, keyed by face.
-  std::unordered_map<WeldKey, std::uint32_t, WeldKeyHash> welded;
-  welded.reserve(vertex_count * 2);
-  std::size_t face_number = 0;
-  std::vector<std::uint32_t> corners;
-  for (const tinyobj::shape_t& shape : shapes) {
-    std::size_t offset = 0;
-    for (std::size_t f = 0; f < shape.mesh.num_face_vertices.size(); ++f, ++face_number) {
-      const int face_line = face_number < lines.face_lines.size() ? static_cast<int>(lines.face_lines[face_number]) : 0;
-      const std::size_t count = shape.mesh.num_face_vertices[f];
-      bool has_normals = true;
-      for (std::size_t k = 0; k < count; ++k) {
-        const tinyobj::index_t idx = shape.mesh.indices[offset + k];
-        if (idx.vertex_index < 0 || static_cast<std::size_t>(idx.vertex_index) >= vertex_count)
-          throw SceneError(file, face_line, 0,
-                           fmt::format("face vertex index {} out of range (the file has {} vertices)",
-                                       idx.vertex_index + 1, vertex_count));
-        if (idx.normal_index >= 0 && static_cast<std::size_t>(idx.normal_index) >= normal_count)
-          throw SceneError(file, face_line, 0,
-                           fmt::format("face normal index {} out of range (the file has {} normals)",
-                                       idx.normal_index + 1, normal_count));
-        if (idx.texcoord_index >= 0 && static_cast<std::size_t>(idx.texcoord_index) >= uv_count)
-          throw SceneError(file, face_line, 0,
-                           fmt::format("face texture coordinate index {} out of range (the file has {})",
-                                       idx.texcoord_index + 1, uv_count));
-        if (idx.normal_index < 0) has_normals = false;
-      }
-      corners.clear();
-      glm::vec3 flat_normal(0.0f);
-      if (!has_normals && count >= 3) {
-        auto position = [&](std::size_t k) {
-          const int v = shape.mesh.indices[offset + k].vertex_index;
-          return glm::vec3(attrib.vertices[3 * v], attrib.vertices[3 * v + 1], attrib.vertices[3 * v + 2]);
-        };
-        // Newell's method: a polygon normal robust to a degenerate first corner.
-        for (std::size_t k = 0; k < count; ++k) {
-          const glm::vec3 a = position(k), b = position((k + 1) % count);
-          flat_normal += glm::vec3((a.y - b.y) * (a.z + b.z), (a.z - b.z) * (a.x + b.x), (a.x - b.x) * (a.y + b.y));
-        }
-      }
-      for (std::size_t k = 0; k < count; ++k) {
-        const tinyobj::index_t idx = shape.mesh.indices[offset + k];
-        // Flat-normal corners are keyed by their face so they never weld across faces.
-        const WeldKey key{static_cast<std::uint32_t>(idx.vertex_index), static_cast<std::int32_t>(idx.texcoord_index),
-                          has_normals ? static_cast<std::uint64_t>(idx.normal_index)
-                                      : (std::uint64_t{1} << 40) + face_number};
-        auto [it, inserted] = welded.try_emplace(key, static_cast<std::uint32_t>(mesh.positions.size()));
-        if (inserted) {
-          const int v = idx.vertex_index;
-          mesh.positions.emplace_back(attrib.vertices[3 * v], attrib.vertices[3 * v + 1], attrib.vertices[3 * v + 2]);
-          if (has_normals) {
-            const int n = idx.normal_index;
-            mesh.normals.emplace_back(attrib.normals[3 * n], attrib.normals[3 * n + 1], attrib.normals[3 * n + 2]);
-          } else {
-            mesh.normals.push_back(flat_normal);
-          }
-          if (idx.texcoord_index >= 0) {
-            const int t = idx.texcoord_index;
-            mesh.uvs.emplace_back(attrib.texcoords[2 * t], attrib.texcoords[2 * t + 1]);
-          } else {
-            mesh.uvs.emplace_back(0.0f);
-          }
-        }
-        corners.push_back(it->second);
-      }
-      const int file_material = f < shape.mesh.material_ids.size() ? shape.mesh.material_ids[f] : -1;
-      std::uint32_t material;
-      if (assignment.all) {
-        material = *assignment.all;
-      } else if (file_material >= 0 && static_cast<std::size_t>(file_material) < material_map.size()) {
-        material = material_map[static_cast<std::size_t>(file_material)];
-      } else {
-        material = default_material(ctx);
-      }
-      // Polygons become fans; the models used here are triangles or convex quads.
-      for (std::size_t k = 1; k + 1 < count; ++k) {
-        mesh.triangles.emplace_back(corners[0], corners[k], corners[k + 1]);
-        std::uint32_t chosen = material;
-        if (!assignment.rules.empty()) {
-          const glm::vec3 p0 = mesh.positions[corners[0]], p1 = mesh.positions[corners[k]],
-                          p2 = mesh.positions[corners[k + 1]];
-          const glm::vec3 centroid = (p0 + p1 + p2) / 3.0f;
-          glm::vec3 normal = glm::cross(p1 - p0, p2 - p0);
-          const float length = glm::length(normal);
-          normal = length > 0.0f ? normal / length : glm::vec3(0.0f);
-          for (const MaterialRule& rule : assignment.rules) {
-            if (rule.matches(centroid, normal, shape.name)) {
-              chosen = rule.material;
-              break;
-            }
-          }
-        }
-        mesh.triangle_materials.push_back(chosen);
-      }
-      offset += count;
-    }
-  }
-  return mesh;
-}
-
 // ---------------------------------------------------------------------------------------------
 // Objects
 
@@ -594,7 +138,11 @@ MeshAssignment read_assignment(const Context& ctx, const YAML::Node& node) {
   if (node["material"]) assignment.all = find_material(ctx, node["material"]);
   if (const YAML::Node table = node["materials"]) {
     if (!table.IsMap()) fail_at(ctx, table, "materials must map file material names to scene materials");
-    for (const auto& entry : table) assignment.by_name[entry.first.as<std::string>()] = find_material(ctx, entry.second);
+    for (const auto& entry : table) {
+      const std::string name = entry.first.as<std::string>();
+      assignment.by_name[name] = find_material(ctx, entry.second);
+      assignment.by_name_where[name] = place_of(ctx, entry.first);
+    }
   }
   if (const YAML::Node rules = node["material_rules"]) {
     if (!rules.IsSequence()) fail_at(ctx, rules, "material_rules must be a list");
@@ -729,7 +277,15 @@ void add_objects(Context& ctx, const YAML::Node& node) {
   }
 
   for (Object& object : created) {
+    const std::size_t read = object.mesh.triangles.size();
     clean_mesh(object.mesh, scene.statistics, source, node["mesh"].IsDefined());
+    // Nothing to trace or light: left out, and named (the file may hold only points or lines).
+    if (object.mesh.triangles.empty()) {
+      ctx.empty_objects.push_back(
+          read == 0 ? fmt::format("object '{}' ({}) has no faces", object.name, source)
+                    : fmt::format("object '{}' ({}) has only degenerate triangles ({})", object.name, source, read));
+      continue;
+    }
     // The placement is the parent of the object's own (glTF) tracks and its animation.
     std::vector<TransformTrack> tracks = placement.tracks;
     tracks.insert(tracks.end(), object.motion.tracks.begin(), object.motion.tracks.end());
@@ -774,6 +330,8 @@ void add_light(Context& ctx, const YAML::Node& node) {
   }
   if (!node["intensity"]) fail_at(ctx, node, "a light needs 'intensity'");
   light.intensity = read_vec3(ctx, node["intensity"], "intensity", true);
+  if (const std::string problem = radiance_problem("intensity", light.intensity); !problem.empty())
+    defer_error_at(ctx, node["intensity"], fmt::format("light '{}': {}", light.name, problem));
   if (light.type == LightType::spot) {
     const float outer = node["outer_degrees"] ? read_float(ctx, node["outer_degrees"], "outer_degrees") : 30.0f;
     const float inner = node["inner_degrees"] ? read_float(ctx, node["inner_degrees"], "inner_degrees") : 0.8f * outer;
@@ -834,7 +392,7 @@ std::shared_ptr<const Scene> load(const YAML::Node& root, Context& ctx) {
     for (const auto& entry : materials) {
       const std::string name = entry.first.as<std::string>();
       if (ctx.material_by_name.count(name)) fail_at(ctx, entry.first, fmt::format("material '{}' defined twice", name));
-      add_material(ctx, read_material(ctx, name, entry.second));
+      add_material(ctx, read_material(ctx, name, entry.first, entry.second));
     }
   }
   const YAML::Node objects = root["objects"];
@@ -852,12 +410,22 @@ std::shared_ptr<const Scene> load(const YAML::Node& root, Context& ctx) {
       warn(ctx, fmt::format("{}: object '{}' deforms and emits; its area light stays in its rest pose (the lights "
                             "follow rigid transforms only)",
                             ctx.file.string(), object.name));
-  if (scene->triangle_count() == 0) fail_at(ctx, root, "the scene has no (non-degenerate) triangles");
+  if (scene->triangle_count() == 0) {
+    std::string which;
+    for (const std::string& e : ctx.empty_objects) which += (which.empty() ? ": " : "; ") + e;
+    fail_at(ctx, root, "the scene has no (non-degenerate) triangles" + which);
+  }
+  for (const std::string& e : ctx.empty_objects) warn(ctx, fmt::format("{}: {}; it is left out", ctx.file.string(), e));
+  check_light_sources(ctx);
+  return scene;
+}
+
+void log_summary(const Context& ctx) {
+  const Scene* scene = ctx.scene;
   spdlog::info("{}: {} objects, {} triangles ({} read, {} degenerate dropped), {} materials, {} textures, {} emissive triangles",
                ctx.file.string(), scene->objects.size(), scene->triangle_count(), scene->statistics.triangles_read,
                scene->statistics.degenerate_dropped, scene->materials.size(), scene->textures.size(),
                scene->emissive_triangles.size());
-  return scene;
 }
 
 std::shared_ptr<const Scene> load_text(const std::string& text, const fs::path& file, const LoadOptions& options) {
@@ -873,29 +441,26 @@ std::shared_ptr<const Scene> load_text(const std::string& text, const fs::path& 
     throw SceneError(file.string(), e.mark.line >= 0 ? e.mark.line + 1 : 0, e.mark.column >= 0 ? e.mark.column + 1 : 0,
                      e.msg);
   }
+  std::shared_ptr<const Scene> scene;
   try {
-    return load(root, ctx);
-  } catch (const YAML::Exception& e) {
-    throw SceneError(file.string(), e.mark.line >= 0 ? e.mark.line + 1 : 0, e.mark.column >= 0 ? e.mark.column + 1 : 0,
-                     e.msg);
+    try {
+      scene = load(root, ctx);
+    } catch (const YAML::Exception& e) {
+      throw SceneError(file.string(), e.mark.line >= 0 ? e.mark.line + 1 : 0,
+                       e.mark.column >= 0 ? e.mark.column + 1 : 0, e.msg);
+    }
+  } catch (const SceneError& e) {
+    // A problem that stopped the reading comes after the ones collected before it.
+    if (ctx.errors.empty()) throw;
+    ctx.errors.push_back({{e.file(), e.line(), e.column()}, e.message()});
+    throw_deferred_errors(ctx);
   }
+  throw_deferred_errors(ctx);
+  log_summary(ctx);
+  return scene;
 }
 
 }  // namespace
-
-std::vector<fs::path> asset_search_path() {
-  std::vector<fs::path> folders;
-  const char* value = std::getenv("R2M_ASSETS");
-  if (!value) return folders;
-  std::string text(value);
-  std::size_t start = 0;
-  while (start <= text.size()) {
-    const std::size_t end = std::min(text.find(':', start), text.size());
-    if (end > start) folders.emplace_back(text.substr(start, end - start));
-    start = end + 1;
-  }
-  return folders;
-}
 
 std::shared_ptr<const Scene> load_scene(const fs::path& scene_file, const LoadOptions& options) {
   std::ifstream in(scene_file);

@@ -178,6 +178,8 @@ SceneError::SceneError(std::string file, int line, int column, const std::string
       column_(column),
       message_(message) {}
 
+std::string MaterialSource::where() const { return line > 0 ? fmt::format("{}:{}", file, line) : file; }
+
 Bounds Bounds::transformed(const glm::mat4& m) const {
   Bounds result;
   if (empty()) return result;

@@ -106,8 +106,24 @@ enum class AlbedoPattern {
   noise,     // value noise blending pattern_colors[0] .. [1]
 };
 
+// How the shares of a material's ideal specular lobes vary with the angle of incidence.
+enum class Fresnel {
+  none,        // `mirror` and `transmission` as given, at every angle
+  schlick,     // `mirror` is the reflectance at normal incidence, rising to 1 at grazing (metals)
+  dielectric,  // an interface of index `ior`: reflection F * mirror, transmission (1 - F) * transmission
+};
+
+// Where a material was defined: its file and line (the YAML key, the MTL's newmtl; 0 for a glTF
+// material, whose JSON has no lines), for the messages that name it.
+struct MaterialSource {
+  std::string file;
+  int line = 0;
+  std::string where() const;  // "file:line" or "file"
+};
+
 struct Material {
   std::string name;
+  MaterialSource source;
   glm::vec3 albedo{0.8f};
   AlbedoPattern pattern = AlbedoPattern::constant;
   int texture = -1;  // index into Scene::textures when pattern == image
@@ -117,7 +133,26 @@ struct Material {
   std::uint32_t noise_seed = 0;
   glm::vec3 emission{0.0f};
 
+  // Ideal (delta) specular lobes. The eye rays follow them before the diffuse shading
+  // (nodes/camera/specular_chain.h); photons and shadow rays see the diffuse part only.
+  glm::vec3 mirror{0.0f};        // ideal reflection: its reflectance (see Fresnel)
+  glm::vec3 transmission{0.0f};  // ideal transmission: its transmittance (see Fresnel)
+  float ior = 1.5f;              // index of refraction of the inside (the outside is 1)
+  bool thin = false;             // transmission passes straight on (a sheet, a dissolve): no bending
+  Fresnel fresnel = Fresnel::none;
+
+  // A glossy lobe, read from the file but shaded as diffuse (the loader says so): Blinn-Phong
+  // from MTL Ks/Ns, GGX from glTF metallic-roughness. Kept so a glossy shader can take it up.
+  glm::vec3 glossy{0.0f};    // Blinn-Phong specular colour (MTL Ks)
+  float shininess = 0.0f;    // Blinn-Phong exponent (MTL Ns)
+  float metallic = 0.0f;     // glTF metallicFactor
+  float roughness = 1.0f;    // glTF roughnessFactor (perceptual, as glTF defines it)
+
   bool emits() const { return emission.x > 0.0f || emission.y > 0.0f || emission.z > 0.0f; }
+  bool reflects_specularly() const { return mirror.x > 0.0f || mirror.y > 0.0f || mirror.z > 0.0f; }
+  bool transmits() const { return transmission.x > 0.0f || transmission.y > 0.0f || transmission.z > 0.0f; }
+  // Whether the eye rays continue past this surface (a mirror, glass, a dissolve).
+  bool specular() const { return reflects_specularly() || transmits(); }
   // Filtered albedo at `uv` for a footprint of `footprint` UV units (checker is box filtered,
   // noise drops octaves finer than the footprint, images use mip-mapping).
   glm::vec3 albedo_at(glm::vec2 uv, float footprint, const std::vector<Texture>& textures) const;

@@ -190,6 +190,8 @@ materials:
 camera:
   keys: [{time: 0, position: [0, 0, 5], target: [0, 0, 0]}]
 )";
+// Appended to a scene that must load: a scene needs a light source.
+const char* kLight = "lights: [{type: point, position: [0, 0, 4], intensity: 1}]\n";
 
 struct BadInput {
   const char* label;
@@ -259,7 +261,7 @@ TEST(SceneErrors, MissingTextureCanFallBackToFlaggedMagenta) {
   TempDir dir;
   const fs::path file = dir.write(
       "scene.yaml", "materials:\n  tex: {texture: nowhere.png}\n" + std::string(kGoodMaterials).substr(12) +
-                        "objects:\n  - {quad: {corners: [[0,0,0],[1,0,0],[1,1,0],[0,1,0]]}, material: tex}\n");
+                        "objects:\n  - {quad: {corners: [[0,0,0],[1,0,0],[1,1,0],[0,1,0]]}, material: tex}\n" + kLight);
   const auto scene = load_scene(file, LoadOptions{MissingTexturePolicy::magenta, {}});
   ASSERT_EQ(scene->textures.size(), 1u);
   EXPECT_TRUE(scene->textures[0].is_missing());
@@ -269,7 +271,7 @@ TEST(SceneErrors, MissingTextureCanFallBackToFlaggedMagenta) {
 TEST(SceneLoad, DegenerateTrianglesAreDroppedAndCounted) {
   TempDir dir;
   dir.write("m.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 2 0 0\nf 1 2 3\nf 1 2 4\nf 1 1 3\n");
-  const fs::path file = dir.write("scene.yaml", std::string(kGoodMaterials) + "objects:\n  - {mesh: m.obj, material: white}\n");
+  const fs::path file = dir.write("scene.yaml", std::string(kGoodMaterials) + "objects:\n  - {mesh: m.obj, material: white}\n" + kLight);
   const auto scene = load_scene(file);
   EXPECT_EQ(scene->statistics.triangles_read, 3u);
   EXPECT_EQ(scene->statistics.degenerate_dropped, 2u);
