@@ -282,7 +282,11 @@ int main(int argc, char** argv) {
       for (const auto& file : validate_files) {
         try {
           LoadRequest r{.file = file, .sets = validate_sets};
-          load(r);
+          graph::Pipeline pipeline = load(r);
+          // The scene too, with the checks a run makes when it starts.
+          graph::Diagnostics diagnostics;
+          graph::PipelineLoader(nodes::registry()).check_inputs(pipeline, diagnostics);
+          if (!diagnostics.empty()) throw graph::PipelineError(std::move(diagnostics));
           fmt::print("{}: valid\n", file.string());
         } catch (const graph::PipelineError& e) {
           fmt::print(stderr, "{}", e.what());

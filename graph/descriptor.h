@@ -70,6 +70,10 @@ struct NodeDescriptor {
   // Checks that involve several parameters (M <= N, a size the level allows, ...), run at
   // validation so a bad value is reported before frame 0, not at frame 40.
   void (*check)(const NodeSetup& setup, std::vector<ParameterProblem>& problems) = nullptr;
+  // Checks of the input files the node reads when it is created (a scene and what it names),
+  // for `r2m validate`, which creates no nodes: each problem is one the node's constructor
+  // would meet, reported as a run reports it.
+  void (*check_inputs)(const NodeSetup& setup, std::vector<ParameterProblem>& problems) = nullptr;
 
   const PortSpec* find_input(std::string_view name) const;
   const PortSpec* find_output(std::string_view name) const;

@@ -702,6 +702,21 @@ void PipelineLoader::validate(Pipeline& pipeline, Diagnostics& diagnostics) cons
                       "the pipeline has no sink (a node such as mux or image_writer): it would compute nothing");
 }
 
+void PipelineLoader::check_inputs(Pipeline& pipeline, Diagnostics& diagnostics) const {
+  for (NodeInstance& node : pipeline.nodes) {
+    if (node.descriptor == nullptr || node.descriptor->check_inputs == nullptr) continue;
+    std::vector<ParameterProblem> problems;
+    try {
+      node.descriptor->check_inputs(node.setup, problems);
+    } catch (const std::exception& e) {
+      problems.push_back({"", e.what()});
+    }
+    // Worded as instantiate words a constructor's failure: validate and run say the same.
+    for (const ParameterProblem& problem : problems)
+      diagnostics.error(node.where, fmt::format("node {} cannot start: {}", describe_node(node), problem.message));
+  }
+}
+
 // ---------------------------------------------------------------- stage 6: instantiate
 
 void PipelineLoader::instantiate(Pipeline& pipeline, OutputFiles* files, Diagnostics& diagnostics) const {

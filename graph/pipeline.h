@@ -94,6 +94,9 @@ class PipelineLoader {
   // Stage 5: whole-graph rules (one source per input, required inputs, cycles, scene file,
   // a sink exists) and each node type's cross-parameter checks.
   void validate(Pipeline& pipeline, Diagnostics& diagnostics) const;
+  // Stage 5b, for validation without a run: each node type's checks of the files it would
+  // read when created (NodeDescriptor::check_inputs), reported as instantiate reports them.
+  void check_inputs(Pipeline& pipeline, Diagnostics& diagnostics) const;
   // Stage 6: prune nodes that reach no sink, then create the Node objects. Errors raised
   // by node constructors (a scene file that does not parse, ...) become diagnostics.
   void instantiate(Pipeline& pipeline, OutputFiles* files, Diagnostics& diagnostics) const;

@@ -15,6 +15,10 @@ r2m_test(invalid_pipelines_test SOURCES invalid_pipelines_test.cpp LIBS r2m_node
 target_compile_definitions(invalid_pipelines_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
 add_dependencies(invalid_pipelines_test r2m)
 
+r2m_test(invalid_scenes_test SOURCES invalid_scenes_test.cpp LIBS r2m_scene)
+target_compile_definitions(invalid_scenes_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
+add_dependencies(invalid_scenes_test r2m)
+
 r2m_test(command_line_test SOURCES command_line_test.cpp LIBS r2m_deps)
 target_compile_definitions(command_line_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
 add_dependencies(command_line_test r2m)

@@ -61,16 +61,21 @@ std::uint64_t combine_versions(std::uint64_t geometry, std::uint64_t lights, std
   return value;
 }
 
+// The scene a node with these parameters loads: what the node and `r2m validate` both read.
+std::shared_ptr<const Scene> scene_of(const graph::NodeSetup& setup) {
+  if (setup.pipeline->scene_file.empty())
+    throw graph::NodeError("the pipeline names no scene file (top-level key 'scene')");
+  LoadOptions options;
+  options.missing_textures = setup.parameters.string("missing_textures") == "magenta" ? MissingTexturePolicy::magenta
+                                                                                       : MissingTexturePolicy::error;
+  return shared_scene(setup.pipeline->scene_file, options);
+}
+
 class SceneSource : public graph::Node {
  public:
   explicit SceneSource(const graph::NodeSetup& setup)
       : time_offset_(setup.parameters.real("time_offset")), fps_(setup.pipeline->fps) {
-    if (setup.pipeline->scene_file.empty())
-      throw graph::NodeError("the pipeline names no scene file (top-level key 'scene')");
-    LoadOptions options;
-    options.missing_textures = setup.parameters.string("missing_textures") == "magenta" ? MissingTexturePolicy::magenta
-                                                                                         : MissingTexturePolicy::error;
-    scene_ = shared_scene(setup.pipeline->scene_file, options);
+    scene_ = scene_of(setup);
     const std::string& feed_name = setup.parameters.string("camera_feed");
     if (!feed_name.empty()) {
       feed_ = CameraFeed::find(feed_name);
@@ -118,7 +123,15 @@ const graph::NodeDescriptor& scene_source_descriptor() {
                      {.name = "camera_feed", .kind = graph::ParamKind::string, .default_value = "\"\"",
                       .doc = "name of a published CameraFeed steering the camera (r2m serve sets it); empty: the "
                              "scene's camera path"}},
-      .create = &graph::create_node<SceneSource>};
+      .create = &graph::create_node<SceneSource>,
+      .check_inputs =
+          [](const graph::NodeSetup& setup, std::vector<graph::ParameterProblem>& problems) {
+            try {
+              scene_of(setup);
+            } catch (const std::exception& e) {
+              problems.push_back({"", e.what()});
+            }
+          }};
   return descriptor;
 }
 

@@ -1,0 +1,10 @@
+# expect: texture file 'nowhere.png' not found
+# at: 26-missing-texture-in-scene.yaml:4
+materials:
+  white: {texture: nowhere.png}
+  lamp: {emission: [17, 12, 4]}
+objects:
+  - {name: floor, quad: {corners: [[0, 0, 0], [0, 0, 1], [1, 0, 1], [1, 0, 0]]}, material: white}
+  - {name: lamp, quad: {corners: [[0.4, 0.9, 0.4], [0.6, 0.9, 0.4], [0.6, 0.9, 0.6], [0.4, 0.9, 0.6]]}, material: lamp}
+camera:
+  keys: [{time: 0, position: [0.5, 0.5, -1.5], target: [0.5, 0.5, 0.5]}]
