@@ -231,6 +231,7 @@ objects:
   - {quad: {corners: [[-1, 0, -1], [-1, 0, 1], [1, 0, 1], [1, 0, -1]]}, material: grey}
   - {box: {min: [-0.2, 0, -0.2], max: [0.2, 0.4, 0.2]}, material: grey}
 camera: {keys: [{position: [0, 1, -3], target: [0, 0, 0]}]}
+lights: [{type: point, position: [0, 2, 0], intensity: 1}]
 )",
                                                    "static.yaml");
   SceneAccel accel(scene);

@@ -250,6 +250,7 @@ camera:
     - {time: 0, position: [0.2, 0.5, -0.8], target: [0.5, 0.3, 0.6], fov: 50}
     - {time: 1, position: [0.6, 0.45, -0.4], target: [0.45, 0.25, 0.6], fov: 45}
     - {time: 2, position: [0.8, 0.4, 0.0], target: [0.4, 0.2, 0.7], fov: 55}
+lights: [{type: point, position: [0.5, 0.9, 0.5], intensity: 1}]
 )",
                                                    source_dir() / "scenes/walkthrough-test.yaml");
   const FrameClock clock{30.0, 0.0};

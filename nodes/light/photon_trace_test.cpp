@@ -68,7 +68,9 @@ struct Fixture {
   std::shared_ptr<const scene::Scene> scene;
   std::unique_ptr<accel::SceneAccel> accel;
   explicit Fixture(const BoxOptions& options) {
-    scene = scene::load_scene_from_string(closed_box(options), "photon_trace_test.yaml");
+    scene::LoadOptions load;
+    load.require_light_source = options.emitter;  // the dark box tests a scene without light
+    scene = scene::load_scene_from_string(closed_box(options), "photon_trace_test.yaml", load);
     accel = std::make_unique<accel::SceneAccel>(scene);
   }
   std::shared_ptr<const accel::AccelState> at(double time) const { return accel->update(scene->state_at(time)); }

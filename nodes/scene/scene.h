@@ -474,6 +474,9 @@ struct LoadOptions {
   // Folders searched after the scene file's own folder; empty = read R2M_ASSETS
   // (colon-separated) from the environment.
   std::vector<std::filesystem::path> asset_path;
+  // A scene that nothing lights renders black: an error unless a caller wants such a scene
+  // (a test of how the stages cope with darkness).
+  bool require_light_source = true;
 };
 
 std::shared_ptr<const Scene> load_scene(const std::filesystem::path& scene_file,

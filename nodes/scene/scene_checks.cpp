@@ -90,13 +90,14 @@ void check_light_sources(Context& ctx) {
   const std::string why = "its faces point away from all the rest of the scene (the side a face emits from is the one "
                           "its counter-clockwise winding faces: reverse the winding)";
   if (!reaches) {
+    if (!ctx.options.require_light_source) return;
     if (away_groups.empty()) {
       defer_error(ctx, {ctx.file.string(), 0, 0},
                   fmt::format("the scene has no light source: no material emits (emission, MTL Ke, glTF "
                               "emissiveFactor) and {}",
                               scene.lights.empty() ? "it has no lights"
-                                                   : fmt::format("its {} light{} have zero intensity", dark_lights,
-                                                                 dark_lights == 1 ? "" : "s")));
+                                                   : fmt::format("its {} light{} zero intensity", dark_lights,
+                                                                 dark_lights == 1 ? " has" : "s have")));
     } else {
       for (const std::string& group : away_groups)
         defer_error(ctx, {ctx.file.string(), 0, 0},

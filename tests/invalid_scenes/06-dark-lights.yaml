@@ -1,4 +1,4 @@
-# expect: the scene has no light source: no material emits (emission, MTL Ke, glTF emissiveFactor) and its 1 light have zero intensity
+# expect: the scene has no light source: no material emits (emission, MTL Ke, glTF emissiveFactor) and its 1 light has zero intensity
 materials:
   white: {albedo: 0.7}
 objects:
