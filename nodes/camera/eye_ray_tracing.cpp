@@ -1,11 +1,14 @@
 #include "nodes/camera/eye_ray_tracing.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+
+#include "nodes/camera/specular_chain.h"
 
 namespace r2m::camera {
 
@@ -22,6 +25,8 @@ struct FrameSetup {
   GBuffer* gbuffer;
   float tan_half;
   float aspect;
+  bool follows_specular;  // some material has a specular lobe and the options allow bounces
+  SpecularChainOptions chain;
 };
 
 // CameraState::ray_direction with the per-frame tangent hoisted out (same arithmetic, same bits).
@@ -54,6 +59,35 @@ bool reintersect(const glm::vec3& origin, const glm::vec3& direction, const glm:
   return true;
 }
 
+// A pixel whose first surface is a mirror or glass: the shading's fields from the end of its
+// specular path, the motion's from the mirror image point (see gbuffer.h).
+void store_specular_path(const FrameSetup& setup, std::size_t i, const scene::Object& object,
+                         const accel::SurfaceHit& first, const glm::vec3& direction, float t) {
+  GBuffer& g = *setup.gbuffer;
+  const float direction_length = glm::length(direction);
+  const SpecularChainEnd end = follow_specular_chain(*setup.accel, first, direction / direction_length,
+                                                     t * direction_length, setup.cone_spread, setup.chain);
+  g.position[i] = end.surface.position;
+  g.shading_normal[i] = end.surface.shading_normal;
+  g.geometric_normal[i] = end.surface.geometric_normal;
+  g.albedo[i] = end.albedo;
+  g.emission[i] = end.emission;
+  g.specular_bounces[i] = static_cast<std::uint8_t>(std::min(end.bounces, 255));
+  if (end.bounces == 0 || object.deforms()) {
+    g.object_position[i] = first.object_position;
+    g.view_depth[i] = t;
+    g.distance[i] = t * direction_length;
+    return;
+  }
+  // The direction's forward component is 1, so a point s along it has view depth s.
+  const float along = end.length / direction_length;
+  const glm::vec3 image = setup.camera.position + along * direction;
+  g.object_position[i] =
+      object.dynamic ? glm::vec3(setup.accel->object_inverse_transform(first.object) * glm::vec4(image, 1.0f)) : image;
+  g.view_depth[i] = along;
+  g.distance[i] = end.length;
+}
+
 // Writes one pixel from a hit (or a miss when geom_id is invalid).
 void store_pixel(const FrameSetup& setup, int x, int y, const glm::vec3& direction, unsigned geom_id,
                  unsigned inst_id, unsigned prim_id, float t, float u, float v) {
@@ -65,6 +99,7 @@ void store_pixel(const FrameSetup& setup, int x, int y, const glm::vec3& directi
     g.barycentric[i] = glm::vec2(0.0f);
     g.view_depth[i] = g.distance[i] = std::numeric_limits<float>::infinity();
     g.object_id[i] = g.primitive_id[i] = kNoHit;
+    g.specular_bounces[i] = 0;
     return;
   }
   const accel::AccelState& accel = *setup.accel;
@@ -84,17 +119,22 @@ void store_pixel(const FrameSetup& setup, int x, int y, const glm::vec3& directi
   const std::vector<glm::vec3>& positions = accel.object_positions(object_index);
   reintersect(origin, object_direction, positions[corners.x], positions[corners.y], positions[corners.z], t, u, v);
   const accel::SurfaceHit s = accel.surface(object_index, prim_id, u, v, direction, t, setup.cone_spread);
+  g.barycentric[i] = glm::vec2(u, v);
+  g.object_id[i] = object_index;
+  g.primitive_id[i] = prim_id;
+  if (setup.follows_specular && accel.scene().materials[s.material].specular()) {
+    store_specular_path(setup, i, object, s, direction, t);
+    return;
+  }
+  g.specular_bounces[i] = 0;
   g.position[i] = s.position;
   g.object_position[i] = s.object_position;
-  g.barycentric[i] = glm::vec2(u, v);
   g.shading_normal[i] = s.shading_normal;
   g.geometric_normal[i] = s.geometric_normal;
   g.albedo[i] = s.albedo;
   g.emission[i] = s.emission;
   g.view_depth[i] = t;  // the direction's forward component is 1
   g.distance[i] = t * glm::length(direction);
-  g.object_id[i] = object_index;
-  g.primitive_id[i] = prim_id;
 }
 
 void fill_ray(RTCRay& ray, const glm::vec3& origin, const glm::vec3& direction, unsigned id) {
@@ -239,7 +279,18 @@ EyeRayStatistics trace_eye_rays(const accel::AccelState& accel, const scene::Sce
                    state.camera.pixel_spread(options.height),
                    &gbuffer,
                    std::tan(0.5f * state.camera.fov_y),
-                   static_cast<float>(options.width) / static_cast<float>(options.height)};
+                   static_cast<float>(options.width) / static_cast<float>(options.height),
+                   false,
+                   {}};
+  const scene::Scene& scene = accel.scene();
+  setup.follows_specular = options.specular_bounces > 0 &&
+                           std::any_of(scene.materials.begin(), scene.materials.end(),
+                                       [](const scene::Material& m) { return m.specular(); });
+  if (setup.follows_specular) {
+    setup.chain.max_bounces = options.specular_bounces;
+    // Relative to the scene's size, as the shading's shadow-ray offsets are.
+    setup.chain.ray_offset = 1e-5f * std::max(scene.bounds(state).diagonal(), 1e-6f);
+  }
   const int packet_width = resolve_packet_width(accel, options.packet_width);
   const graph::RowBand rows = options.rows.clamped(options.height);
   const int blocks_x = (options.width + kMacroblock - 1) / kMacroblock;
@@ -253,8 +304,10 @@ EyeRayStatistics trace_eye_rays(const accel::AccelState& accel, const scene::Sce
   EyeRayStatistics statistics;
   statistics.rays = static_cast<std::uint64_t>(options.width) * static_cast<std::uint64_t>(rows.rows());
   for (std::size_t i = static_cast<std::size_t>(rows.begin) * options.width;
-       i < static_cast<std::size_t>(rows.end) * options.width; ++i)
+       i < static_cast<std::size_t>(rows.end) * options.width; ++i) {
     statistics.hits += gbuffer.object_id[i] != kNoHit ? 1 : 0;
+    statistics.specular_pixels += gbuffer.specular_bounces[i] > 0 ? 1 : 0;
+  }
   statistics.packet_width = options.mode == TraceMode::packet ? packet_width : 0;
   return statistics;
 }

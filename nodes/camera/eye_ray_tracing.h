@@ -20,11 +20,15 @@ struct EyeRayOptions {
   TraceMode mode = TraceMode::packet;
   int packet_width = 0;  // 16, 8 or 4; 0 = the widest the CPU runs natively
   graph::RowBand rows;   // only these rows are traced (a node rendering by band); default all
+  // Specular events (mirrors, glass) an eye path follows before the diffuse shading takes over
+  // (specular_chain.h); 0 shades every surface as its diffuse part.
+  int specular_bounces = 8;
 };
 
 struct EyeRayStatistics {
   std::uint64_t rays = 0;
   std::uint64_t hits = 0;
+  std::uint64_t specular_pixels = 0;  // seen through at least one mirror or glass surface
   int packet_width = 0;  // as used (0 for stream and single modes)
 };
 

@@ -12,9 +12,15 @@
 // | mode            | choice  | packet  | packet, stream, single | how eye rays are traced                       |
 // | packet_width    | integer | 0       | 0..16                 | 16, 8 or 4; 0 the widest this CPU runs natively |
 // | depth_tolerance | real    | 0.02    | 0..1                  | relative depth difference that still counts as the same surface in another frame |
+// | specular_bounces | integer | 8      | 0..64                 | mirror and glass events an eye path follows before the diffuse shading |
+//
+// Mirrors and glass: a pixel whose surface has an ideal specular lobe follows its eye path
+// (specular_chain.h) to the first surface the diffuse shading takes, and the G-buffer holds that
+// surface with the path's throughput in its albedo and emission; its motion is that of the
+// mirror image point, carried by the mirror (gbuffer.h says why).
 //
 // Inputs: accel (accel), scene (scene). Outputs: gbuffer (gbuffer), motion (motion).
-// Counters: rays, hits, packet_width. Dumps (`--dump aux`): depth, normal, motion (toward t-1).
+// Counters: rays, hits, packet_width, specular_pixels. Dumps (`--dump aux`): depth, normal, motion (toward t-1).
 //
 // Example:
 //   eye: {type: eye_rays, mode: packet}
@@ -41,6 +47,7 @@ class EyeRays : public graph::Node {
     const std::string& mode = setup.parameters.string("mode");
     options_.mode = mode == "stream" ? TraceMode::stream : mode == "single" ? TraceMode::single : TraceMode::packet;
     options_.packet_width = static_cast<int>(setup.parameters.integer("packet_width"));
+    options_.specular_bounces = static_cast<int>(setup.parameters.integer("specular_bounces"));
   }
 
   void process(graph::Context& context) override {
@@ -54,6 +61,7 @@ class EyeRays : public graph::Node {
     context.counter("rays", static_cast<double>(statistics.rays));
     context.counter("hits", static_cast<double>(statistics.hits));
     context.counter("packet_width", statistics.packet_width);
+    context.counter("specular_pixels", static_cast<double>(statistics.specular_pixels));
     auto motion = std::make_shared<GBufferMotion>(gbuffer, FrameClock{fps_, snapshot->time_offset}, depth_tolerance_);
     dump(context, *gbuffer, *motion);
     previous_motion_ = motion;
@@ -107,7 +115,9 @@ const graph::NodeDescriptor& eye_rays_descriptor() {
                      {.name = "packet_width", .kind = graph::ParamKind::integer, .default_value = "0", .min = 0,
                       .max = 16, .doc = "16, 8 or 4; 0 the widest this CPU runs natively"},
                      {.name = "depth_tolerance", .kind = graph::ParamKind::real, .default_value = "0.02", .min = 0,
-                      .max = 1, .doc = "relative depth difference that still counts as the same surface in another frame"}},
+                      .max = 1, .doc = "relative depth difference that still counts as the same surface in another frame"},
+                     {.name = "specular_bounces", .kind = graph::ParamKind::integer, .default_value = "8", .min = 0,
+                      .max = 64, .doc = "mirror and glass events an eye path follows before the diffuse shading"}},
       .create = &graph::create_node<EyeRays>,
       .check =
           [](const graph::NodeSetup& setup, std::vector<graph::ParameterProblem>& problems) {

@@ -23,6 +23,7 @@ inline std::vector<graph::RowSpan> gbuffer_rows(const GBuffer& g) {
   };
   add(g.position), add(g.object_position), add(g.shading_normal), add(g.geometric_normal), add(g.albedo);
   add(g.emission), add(g.view_depth), add(g.distance), add(g.object_id), add(g.primitive_id), add(g.barycentric);
+  add(g.specular_bounces);
   return spans;
 }
 }  // namespace r2m::camera

@@ -1,6 +1,17 @@
 #pragma once
 // The eye-ray G-buffer (DESIGN.md node `eye_rays`): per pixel, what the primary ray hit.
 // Row-major, row 0 at the top of the image; pixel (x, y) was traced through its centre.
+//
+// A pixel seen through mirrors or glass (specular_bounces > 0) holds two surfaces. What the
+// shading reads -- position, normals, albedo, emission -- is the surface at the end of the
+// specular path, its albedo and emission already multiplied by the path's throughput. What
+// motion and reprojection read -- object_id, primitive_id, barycentric, object_position,
+// view_depth -- is the first surface, the mirror, with object_position the mirror image point
+// (the end point unfolded onto the eye ray: eye + unit ray * path length) in the mirror's
+// object space, and view_depth that point's depth. So the mirror's content moves as a virtual
+// object carried by the mirror: exact for a plane mirror at rest under any camera motion, and
+// for the reflection of distant surroundings in a moving mirror; the reflection of something
+// that moves by itself is not followed. (A deforming mirror keeps its own surface point.)
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -40,6 +51,10 @@ struct GBuffer {
   std::vector<float> distance;              // from the eye; +inf for background
   std::vector<std::uint32_t> object_id;     // Scene::objects index, kNoHit for background
   std::vector<std::uint32_t> primitive_id;  // triangle in that object's mesh
+  // Specular events on the eye path (0: the surface is seen directly). Such pixels are view
+  // dependent: their content changes when the camera moves even if nothing else does, so a reuse
+  // of shading across frames must not carry them over.
+  std::vector<std::uint8_t> specular_bounces;
 
   GBuffer() = default;
   GBuffer(int w, int h) { resize(w, h); }
@@ -58,6 +73,7 @@ struct GBuffer {
     distance.assign(n, std::numeric_limits<float>::infinity());
     object_id.assign(n, kNoHit);
     primitive_id.assign(n, kNoHit);
+    specular_bounces.assign(n, 0);
   }
   std::size_t pixel_count() const { return view_depth.size(); }
   bool hit(std::size_t pixel) const { return object_id[pixel] != kNoHit; }
