@@ -289,7 +289,10 @@ int bench_paper(const BenchOptions& options) {
   // Not in the paper: a deforming character, where the exact motion the coupling rests on must
   // hold per vertex (the paper's scenes move rigid objects only).
   done += paper_table_scene(options, "walker", "WALKER (a skinned, walking figure; not in the paper)");
-  fmt::print("\n{} of 5 studies ran in {:.0f} s (others skipped: assets absent?)\n", done,
+  // Not in the paper either: eye paths through a mirror and glass, whose pixels show surfaces
+  // other than the one the eye ray meets first.
+  done += paper_table_scene(options, "cornell-glass", "CORNELL GLASS (a mirror sphere and a glass ball; not in the paper)");
+  fmt::print("\n{} of 6 studies ran in {:.0f} s (others skipped: assets absent?)\n", done,
              std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
   return done > 0 ? 0 : exit_failed;
 }

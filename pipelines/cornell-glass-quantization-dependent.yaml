@@ -1,0 +1,40 @@
+# cornell-glass-quantization-dependent: the coupled pipeline with the quantization-dependent strategy
+# (paper 5.3, strategy 1). Scene: the Cornell box with a mirror sphere and a rolling glass ball (self-contained).
+pipeline: cornell-glass-quantization-dependent
+scene: ../scenes/cornell-glass.yaml
+frames: 60
+fps: 30
+resolution: [512, 512]
+max_frames_in_flight: 2
+nodes:
+  scene:    {type: scene_source}
+  accel:    {type: accel_update, update: refit}
+  photons:  {type: photon_trace, anchors: 2000, photons: 300000, bounces: 4}
+  tree:     {type: light_tree_update, build: greedy, swap_ratio: 0.7}
+  eye:      {type: eye_rays, mode: packet}
+  direct:   {type: direct_light, area_samples: 64}
+  indirect:  {type: cached_indirect, strategy: irradiance_cache, max_cut: 1000}
+  threshold: {type: dct_threshold, strategy: quantization_dependent, gamma: 2.0, blend: 0.5}
+  frame:    {type: tonemap, exposure: 1.0, gamma: 2.2}
+  encode:   {type: mpeg_encode, standard: mpeg2, qscale: 16, gop: {n: 12, m: 3}}
+  out:      {type: mux, path: video.mpg}
+edges:
+  - scene -> accel
+  - accel -> eye, direct, photons, indirect
+  - scene -> eye
+  - photons.vpls -> tree.vpls
+  - "tree.tree -> tree.previous {delay: 1}"
+  - tree.tree -> indirect.tree
+  - photons.dynamic_vpls -> indirect.dynamic_vpls
+  - eye.gbuffer -> direct, indirect
+  - direct -> frame.direct
+  - indirect -> frame.indirect
+  - frame -> encode.frame
+  - eye.motion -> encode.motion
+  - encode.stream -> out
+  # Masking from the quantised coefficients; the map is used in place, without reprojection
+  # (valid for slow motion): frame t's map blends with and steers frame t+1 pixel by pixel.
+  - frame -> threshold.frame
+  - encode.luma_dct_quantised -> threshold.quantised_dct
+  - "threshold.map -> threshold.previous {delay: 1}"
+  - "threshold.map -> indirect.threshold {delay: 1}"
