@@ -30,7 +30,8 @@ glm::vec3 read_reflectance(Context& ctx, const YAML::Node& node, const char* wha
   return value;
 }
 
-// The glossy lobe: read into the model, shaded as diffuse, and the user told so.
+// The glossy lobe: read into the model and the user told how far it is shaded (Blinn-Phong in
+// direct light only, GGX as diffuse).
 void read_glossy(Context& ctx, const YAML::Node& node, Material& material, std::vector<std::string>& notes) {
   check_keys(ctx, node, {"specular", "shininess", "metallic", "roughness"}, "glossy");
   const bool phong = node["specular"] || node["shininess"];
@@ -40,7 +41,8 @@ void read_glossy(Context& ctx, const YAML::Node& node, Material& material, std::
     material.glossy = node["specular"] ? read_reflectance(ctx, node["specular"], "glossy specular") : glm::vec3(0.04f);
     material.shininess = node["shininess"] ? read_float(ctx, node["shininess"], "shininess") : 32.0f;
     if (material.shininess < 0.0f) fail_at(ctx, node["shininess"], "shininess must not be negative");
-    notes.push_back(fmt::format("its glossy lobe (specular {}, shininess {}) is shaded as diffuse",
+    notes.push_back(fmt::format("its glossy lobe (specular {}, shininess {}) is shaded in direct light only "
+                                "(indirect light sees a diffuse surface)",
                                 format_colour(material.glossy), material.shininess));
   } else {
     material.metallic = node["metallic"] ? read_float(ctx, node["metallic"], "metallic") : 0.0f;

@@ -138,7 +138,7 @@ TEST(MtlMaterials, IllumModelsKeDissolveAndGlossyLobes) {
   // Warned once, with the MTL's file and the newmtl line.
   const std::string all = warnings(*scene);
   const std::string glossy = (fs::path(scene->source_file).parent_path() / "m.mtl").string() +
-                             ":28: material 'plastic': its glossy lobe (Ks 0.3, Ns 64) is shaded as diffuse";
+                             ":28: material 'plastic': its glossy lobe (Ks 0.3, Ns 64) is shaded in direct light only";
   EXPECT_NE(all.find(glossy), std::string::npos) << all;
   std::size_t count = 0;
   for (std::size_t at = all.find("'plastic'"); at != std::string::npos; at = all.find("'plastic'", at + 1)) ++count;
@@ -193,7 +193,7 @@ TEST(YamlMaterials, MirrorGlassAndGlossyKeys) {
   EXPECT_FLOAT_EQ(material_named(*scene, "lacquer").shininess, 300.0f);
   EXPECT_FLOAT_EQ(material_named(*scene, "gold").roughness, 0.3f);
   const std::string all = warnings(*scene);
-  EXPECT_NE(all.find("material 'lacquer': its glossy lobe (specular 0.2, shininess 300) is shaded as diffuse"),
+  EXPECT_NE(all.find("material 'lacquer': its glossy lobe (specular 0.2, shininess 300) is shaded in direct light only"),
             std::string::npos)
       << all;
   EXPECT_NE(all.find("material 'gold': its glossy lobe (metallic 1, roughness 0.3) is shaded as diffuse"),

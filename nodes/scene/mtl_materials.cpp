@@ -135,8 +135,9 @@ Material material_from_mtl(Context& ctx, const tinyobj::material_t& source, cons
     material.glossy = ks;
     material.shininess = source.shininess;
     if (illum == 2)
-      notes.push_back(fmt::format("its glossy lobe (Ks {}, Ns {}) is shaded as diffuse", format_colour(ks),
-                                  source.shininess));
+      notes.push_back(fmt::format("its glossy lobe (Ks {}, Ns {}) is shaded in direct light only (indirect light "
+                                  "sees a diffuse surface)",
+                                  format_colour(ks), source.shininess));
   }
   if (source.roughness > 0.0f || source.metallic > 0.0f) {
     material.metallic = source.metallic;

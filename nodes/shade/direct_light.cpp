@@ -55,6 +55,7 @@ class DirectLight : public graph::Node {
       samples_geometry_ = accel->state().geometry_version;
       samples_valid_ = true;
     }
+    const scene::Scene& scene = accel->scene();
     const float diagonal = std::max(1e-6f, accel->scene().bounds(accel->state()).diagonal());
     DirectLightingOptions options;
     options.area_samples = area_samples_;
@@ -76,6 +77,17 @@ class DirectLight : public graph::Node {
           const std::size_t i = static_cast<std::size_t>(y) * gbuffer->width + x;
           if (!gbuffer->hit(i)) continue;
           SurfacePoint point{gbuffer->position[i], gbuffer->shading_normal[i], gbuffer->albedo[i]};
+          // A Blinn-Phong lobe where the eye sees the surface directly (through a mirror the
+          // G-buffer holds another object's ids and the viewer is elsewhere: diffuse only).
+          if (gbuffer->specular_bounces[i] == 0) {
+            const scene::Object& object = scene.objects[gbuffer->object_id[i]];
+            const scene::Material& material = scene.materials[object.mesh.triangle_materials[gbuffer->primitive_id[i]]];
+            if (material.shininess > 0.0f || material.glossy != glm::vec3(0.0f)) {
+              point.glossy = material.glossy;
+              point.shininess = material.shininess;
+              point.to_viewer = glm::normalize(gbuffer->camera.position - point.position);
+            }
+          }
           glm::vec3 reflected(0.0f);
           rays += direct_radiance(*accel, emitter_samples_, point, options, offset, reflected);
           radiance->pixels[i] = reflected + gbuffer->emission[i];

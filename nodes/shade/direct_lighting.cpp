@@ -23,6 +23,18 @@ float radical_inverse(std::uint32_t index, std::uint32_t base) {
 
 }  // namespace
 
+float blinn_phong(const glm::vec3& normal, const glm::vec3& to_light, const glm::vec3& to_viewer, float shininess) {
+  const glm::vec3 half = to_light + to_viewer;
+  const float length = glm::length(half);
+  if (!(length > 0.0f)) return 0.0f;
+  const float cos_half = std::max(0.0f, glm::dot(normal, half) / length);
+  return (shininess + 1.0f) / (8.0f * std::numbers::pi_v<float>) * std::pow(cos_half, shininess);
+}
+
+glm::vec3 glossy_within_energy(const glm::vec3& albedo, const glm::vec3& glossy) {
+  return glm::clamp(glm::min(glossy, glm::vec3(1.0f) - albedo), glm::vec3(0.0f), glm::vec3(1.0f));
+}
+
 std::vector<light::Vpl> sample_emitters(const scene::Scene& scene, const scene::SceneState& state, int samples) {
   std::vector<light::Vpl> vpls;
   const scene::EmitterTable table = scene.emitters(state);
@@ -60,6 +72,10 @@ std::uint32_t direct_radiance(const accel::AccelState& accel, std::span<const li
                               glm::vec3& radiance) {
   std::uint32_t rays = 0;
   glm::vec3 sum(0.0f);
+  // The glossy lobe's share, kept apart so a point without one gets the diffuse sum's bits.
+  const bool glossy = point.glossy.x > 0.0f || point.glossy.y > 0.0f || point.glossy.z > 0.0f;
+  glm::vec3 glossy_sum(0.0f);
+  float lobe[16];
   const float min_distance_squared = std::max(options.min_distance * options.min_distance,
                                               std::numeric_limits<float>::min());
   const glm::vec3 origin = point.position + point.normal * ray_offset;
@@ -84,6 +100,7 @@ std::uint32_t direct_radiance(const accel::AccelState& accel, std::span<const li
       const float cos_light = -glm::dot(vpl.normal, to_light) * inverse_distance;
       if (!(cos_point > 0.0f && cos_light > 0.0f)) continue;
       contribution[lane] = vpl.intensity * (cos_point * cos_light / std::max(distance_squared, min_distance_squared));
+      if (glossy) lobe[lane] = blinn_phong(point.normal, to_light * inverse_distance, point.to_viewer, point.shininess);
       valid[lane] = -1;
       rays16.org_x[lane] = origin.x;
       rays16.org_y[lane] = origin.y;
@@ -105,7 +122,10 @@ std::uint32_t direct_radiance(const accel::AccelState& accel, std::span<const li
     rays += static_cast<std::uint32_t>(active);
     accel.occluded16(valid, rays16);
     for (std::size_t lane = 0; lane < count; ++lane)
-      if (valid[lane] && rays16.tfar[lane] >= 0.0f) sum += contribution[lane];
+      if (valid[lane] && rays16.tfar[lane] >= 0.0f) {
+        sum += contribution[lane];
+        if (glossy) glossy_sum += lobe[lane] * contribution[lane];
+      }
   }
 
   // Point, spot and directional lights: one shadow ray each.
@@ -134,9 +154,13 @@ std::uint32_t direct_radiance(const accel::AccelState& accel, std::span<const li
       direction = ray / t_far;
     }
     ++rays;
-    if (!accel.occluded(origin, direction, 0.0f, t_far)) sum += incident;
+    if (!accel.occluded(origin, direction, 0.0f, t_far)) {
+      sum += incident;
+      if (glossy) glossy_sum += blinn_phong(point.normal, direction, point.to_viewer, point.shininess) * incident;
+    }
   }
   radiance = point.albedo * std::numbers::inv_pi_v<float> * sum;
+  if (glossy) radiance += glossy_within_energy(point.albedo, point.glossy) * glossy_sum;
   return rays;
 }
 

@@ -36,9 +36,24 @@ struct SurfacePoint {
   glm::vec3 position{0.0f};
   glm::vec3 normal{0.0f};  // unit shading normal facing the viewer
   glm::vec3 albedo{0.0f};
+  // A Blinn-Phong glossy lobe (scene::Material::glossy, ::shininess; zero: none) and the unit
+  // direction toward the viewer it depends on.
+  glm::vec3 glossy{0.0f};
+  float shininess = 0.0f;
+  glm::vec3 to_viewer{0.0f};
 };
 
-// Reflected direct radiance at a diffuse point, with shadow rays against `accel`; emitter
+// The Blinn-Phong lobe's BRDF for unit directions toward the light and the viewer, per unit of
+// its colour: (n + 1) / (8 pi) cos^n(normal, half vector). This normalisation bounds the
+// reflected energy by 1 at every view angle: with dw_l = 4 (h.v) dw_h and cos(theta_l) <= 1 it
+// integrates to at most (n + 1) / (8 pi) * 4 * 2 pi / (n + 1). (The usual (n + 8) / (8 pi)
+// exceeds 1 near normal incidence for small n.)
+float blinn_phong(const glm::vec3& normal, const glm::vec3& to_light, const glm::vec3& to_viewer, float shininess);
+// The glossy colour a point reflects with, capped so diffuse plus glossy stay at most 1 per
+// channel: files often give Kd + Ks above 1, and the surface must not create light.
+glm::vec3 glossy_within_energy(const glm::vec3& albedo, const glm::vec3& glossy);
+
+// Reflected direct radiance at a diffuse point (plus its glossy lobe, if it has one), with shadow rays against `accel`; emitter
 // samples are traced 16 at a time as Embree packets. Returns the shadow rays cast.
 std::uint32_t direct_radiance(const accel::AccelState& accel, std::span<const light::Vpl> emitter_samples,
                               const SurfacePoint& point, const DirectLightingOptions& options, float ray_offset,

@@ -1,4 +1,4 @@
-# expect warning: material 'shiny': its glossy lobe (Ks 0.5, Ns 100) is shaded as diffuse; 'bumps.png' is ignored (bump maps: shading uses the mesh's normals)
+# expect warning: material 'shiny': its glossy lobe (Ks 0.5, Ns 100) is shaded in direct light only (indirect light sees a diffuse surface); 'bumps.png' is ignored (bump maps: shading uses the mesh's normals)
 # at: files/shiny.mtl:3
 materials:
   white: {albedo: 0.7}
