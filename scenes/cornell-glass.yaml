@@ -1,8 +1,9 @@
 # cornell-glass: the Cornell box of cornell-box.yaml with a mirror sphere in place of the short
-# box and a glass ball rolling across the floor in front of it, for the eye paths through
-# mirrors and glass (nodes/camera/specular_chain.h): the mirror shows the box and the glass ball
-# shows it refracted, upside down. The photons and shadow rays see only the diffuse parts (no
-# caustics; the glass casts a full shadow). Self-contained. 60 frames at 30 fps cover 0 .. 2 s.
+# box, a glass ball rolling across the floor in front of it, and a glossy floor: eye paths
+# through mirrors and glass (nodes/camera/specular_chain.h) -- the mirror shows the box, the
+# glass ball shows it refracted, upside down -- and a Blinn-Phong highlight in the direct light.
+# The photons and shadow rays see only the diffuse parts (no caustics; the glass casts a full
+# shadow). Self-contained. 60 frames at 30 fps cover 0 .. 2 s.
 scene: cornell-glass
 time: {start: 0, end: 2}
 
@@ -11,8 +12,11 @@ materials:
   red:   {albedo: [0.63, 0.065, 0.05]}
   green: {albedo: [0.14, 0.45, 0.091]}
   light: {albedo: [0.78, 0.78, 0.78], emission: [17, 12, 4]}
+  # A glossy floor: a Blinn-Phong lobe over the checker (in the direct light only; the loader
+  # says so).
   floor:
     checker: {scale: 8, colors: [[0.80, 0.80, 0.78], [0.25, 0.25, 0.27]]}
+    glossy: {specular: 0.15, shininess: 80}
   back:
     noise: {scale: 6, octaves: 5, seed: 7, colors: [[0.55, 0.55, 0.60], [0.85, 0.83, 0.78]]}
   # An ideal mirror (reflectance 0.9 at every angle) and clear glass (a dielectric of index
