@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <numbers>
 
 namespace r2m::scene {
 
@@ -48,6 +49,24 @@ PolygonTriangulation triangulate_polygon(std::span<const glm::vec3> corners) {
   for (std::size_t k = 0; k < n; ++k) {
     const glm::dvec3 p(corners[k]);
     points[k] = flip ? glm::dvec2(p[v], p[u]) : glm::dvec2(p[u], p[v]);
+  }
+
+  // A convex polygon is fanned from its first corner, as OBJ faces always were: the models'
+  // quads keep their diagonals (and their images) bit for bit. Corners on a straight edge would
+  // give the fan zero-area triangles, which are left out. Convex: no right turn, and the turns
+  // add up to one revolution (a pentagram turns left throughout, twice round).
+  bool convex = true;
+  double turning = 0.0;
+  for (std::size_t j = 0; j < n && convex; ++j) {
+    const glm::dvec2 a = points[(j + n - 1) % n], b = points[j], c = points[(j + 1) % n];
+    const double turn = cross2(a, b, c);
+    if (turn < 0.0) convex = false;
+    turning += std::atan2(turn, glm::dot(b - a, c - b));
+  }
+  if (convex && std::abs(turning - 2.0 * std::numbers::pi) < 1e-3) {
+    for (std::uint32_t k = 1; k + 1 < n; ++k)
+      if (cross2(points[0], points[k], points[k + 1]) != 0.0) result.triangles.push_back({0, k, k + 1});
+    return result;
   }
 
   std::vector<std::uint32_t> ring(n);

@@ -17,8 +17,9 @@ struct PolygonTriangulation {
   bool simple = true;
 };
 
-// Ear clipping in the polygon's best-fit plane (Newell's normal): n - 2 triangles for n corners
-// that cover the polygon exactly when it is simple, whatever its concavities; corners on a
+// In the polygon's best-fit plane (Newell's normal): a convex polygon is fanned from its first
+// corner (the triangles OBJ faces always had); any other is ear-clipped, n - 2 triangles for n
+// corners that cover it exactly when it is simple, whatever its concavities. Corners on a
 // straight edge give no sliver. Fans a polygon with no area (its triangles are degenerate).
 PolygonTriangulation triangulate_polygon(std::span<const glm::vec3> corners);
 

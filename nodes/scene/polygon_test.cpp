@@ -131,5 +131,15 @@ TEST(PolygonTriangulation, SelfCrossingPolygonsStillEnd) {
   EXPECT_LE(triangulate_polygon(pentagram).triangles.size(), 3u);
 }
 
+TEST(PolygonTriangulation, ConvexFacesAreFannedFromTheirFirstCorner) {
+  // The diagonals OBJ quads always had (0-2), so that the models' triangles, and so their
+  // images, do not change; ear clipping would cut the ear at corner 0 and take diagonal 1-3.
+  const std::vector<glm::vec3> quad = {{0, 0, 0}, {2, 0, 0}, {2.5f, 1, 0}, {0, 1, 0}};
+  const PolygonTriangulation t = triangulate_polygon(quad);
+  ASSERT_EQ(t.triangles.size(), 2u);
+  EXPECT_EQ(t.triangles[0], (std::array<std::uint32_t, 3>{0, 1, 2}));
+  EXPECT_EQ(t.triangles[1], (std::array<std::uint32_t, 3>{0, 2, 3}));
+}
+
 }  // namespace
 }  // namespace r2m::scene
