@@ -79,17 +79,15 @@ TEST_P(SceneScale, SameLightingAtEveryScale) {
 INSTANTIATE_TEST_SUITE_P(Extremes, SceneScale, ::testing::Values(1e-3, 1e5),
                          [](const auto& info) { return info.param < 1 ? std::string("Millimetre") : std::string("HundredKilometre"); });
 
-TEST(NumericalStress, NoLightGivesAnAllBlackFrame) {
+// A scene that nothing lights would render black: it is refused before frame 0, exit 2. (That
+// the stages stay finite in the dark is the photon tracer's dark-box test.)
+TEST(NumericalStress, NoLightIsRefusedBeforeAnyFrame) {
   YAML::Node scene = stress::cornell_box();
   scene["materials"]["light"]["emission"] = YAML::Load("[0, 0, 0]");
   StressRun run(stress::emit(scene));
   const auto result = run.run("--frames 2");
-  ASSERT_EQ(result.exit_code, 0) << result.output;
-  expect_all_finite(run.out(), 2);
-  for (int frame = 0; frame < 2; ++frame)
-    EXPECT_EQ(stress::mean(stress::read_pfm(stress::aux_file(run.out(), frame, "radiance"))), 0.0);
-  for (const image::YuvFrame& frame : sink::decode_video_file((run.out() / "video.m2v").string()))
-    for (std::uint8_t y : frame.y) ASSERT_LE(y, 17) << "black is code 16";
+  EXPECT_EQ(result.exit_code, 2) << result.output;
+  EXPECT_NE(result.output.find("the scene has no light source"), std::string::npos) << result.output;
 }
 
 TEST(NumericalStress, BlindinglyBrightLightClipsToWhite) {
