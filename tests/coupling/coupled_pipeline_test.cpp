@@ -154,6 +154,27 @@ TEST(LightcutBudget, SpentOnSponza) {
   }
 }
 
+// The same budget where eye paths pass mirrors and glass: the cuts shade the surfaces at the
+// paths' ends, with the paths' throughput in their albedo (per-pixel cuts only).
+TEST(LightcutBudget, SpentOnCornellGlass) {
+  testing::TemporaryFolder folder;
+  for (int qscale : {2, 48}) {
+    coupling::RunSettings settings;
+    settings.qscale = qscale;
+    settings.dump_aux = true;
+    settings.frames = 3;
+    const std::filesystem::path base = folder.path() / ("q" + std::to_string(qscale));
+    const coupling::Run truth = coupling::run_pipeline("cornell-glass-groundtruth.yaml", settings, base / "truth");
+    const coupling::Run per_pixel = coupling::run_pipeline(
+        coupling::per_pixel_pipeline("cornell-glass", folder.path()).string(), settings, base / "cuts");
+    ASSERT_TRUE(truth.ok()) << truth.result.output;
+    ASSERT_TRUE(per_pixel.ok()) << per_pixel.result.output;
+    const coupling::BudgetSpent spent = print_budget("cornell-glass per-pixel cuts", qscale, per_pixel, truth);
+    EXPECT_LE(spent.over, 0.01) << "qscale " << qscale;
+    EXPECT_GE(spent.p99, 0.6) << "qscale " << qscale;
+  }
+}
+
 // The coded-frame measures of `r2m compare` over the steered frames (1..): decoded luma
 // against the decoded ground truth and against the uncoded ground truth.
 app::RunMeasurement measured(const coupling::Run& run, const app::RunMeasurement& truth) {
