@@ -2,7 +2,7 @@
 # Scene: the Cornell box with a mirror sphere and a rolling glass ball (self-contained).
 # The encoder takes the renderer's exact motion; after each frame dct_threshold turns the
 # encoder's DCT and qscale into per-pixel tolerable errors, which reproject carries along the
-# motion into the next frame, where they stop the irradiance-cache lightcuts.
+# motion into the next frame, where they stop each pixel's lightcut.
 pipeline: cornell-glass
 scene: ../scenes/cornell-glass.yaml
 frames: 60
@@ -16,7 +16,7 @@ nodes:
   tree:     {type: light_tree_update, build: greedy, swap_ratio: 0.7}
   eye:      {type: eye_rays, mode: packet}
   direct:   {type: direct_light, area_samples: 64}
-  indirect:  {type: cached_indirect, strategy: irradiance_cache, max_cut: 1000}
+  indirect:  {type: cached_indirect, strategy: per_pixel, max_cut: 1000}
   reproject: {type: reproject}
   threshold: {type: dct_threshold, strategy: motion_compensated, gamma: 2.0, blend: 0.5}
   frame:    {type: tonemap, exposure: 1.0, gamma: 2.2}
@@ -33,6 +33,8 @@ edges:
   - eye.gbuffer -> direct, indirect
   - direct -> frame.direct
   - indirect -> frame.indirect
+  # The 2 % fallback (frame 0, disoccluded pixels) is of the whole pixel, direct light included.
+  - direct -> indirect.direct
   - frame -> encode.frame
   - eye.motion -> encode.motion
   - encode.stream -> out

@@ -164,8 +164,7 @@ TEST(LightcutBudget, SpentOnCornellGlass) {
     settings.frames = 3;
     const std::filesystem::path base = folder.path() / ("q" + std::to_string(qscale));
     const coupling::Run truth = coupling::run_pipeline("cornell-glass-groundtruth.yaml", settings, base / "truth");
-    const coupling::Run per_pixel = coupling::run_pipeline(
-        coupling::per_pixel_pipeline("cornell-glass", folder.path()).string(), settings, base / "cuts");
+    const coupling::Run per_pixel = coupling::run_pipeline("cornell-glass.yaml", settings, base / "cuts");
     ASSERT_TRUE(truth.ok()) << truth.result.output;
     ASSERT_TRUE(per_pixel.ok()) << per_pixel.result.output;
     const coupling::BudgetSpent spent = print_budget("cornell-glass per-pixel cuts", qscale, per_pixel, truth);
