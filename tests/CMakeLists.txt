@@ -41,4 +41,6 @@ endif()
 # The walking figure of scenes/walker.yaml: build/tests/write_walker scenes/walker/walker.gltf
 # regenerates the committed file (the scene test checks that it is up to date).
 add_executable(write_walker write_walker.cpp)
+# As r2m_gltf_test, which compares its output with the committed file: the same bits from gcc and clang.
+target_compile_options(write_walker PRIVATE -ffp-contract=off)
 target_link_libraries(write_walker PRIVATE r2m_deps)
