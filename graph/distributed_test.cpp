@@ -2,6 +2,7 @@
 // this one, joined by an in-memory cluster, each running the same pipeline with one worker
 // thread. Nodes that render by band must see bands that tile the frame, and every process
 // must end with the single-process values, however the processes' nodes interleave.
+#include <algorithm>
 #include <chrono>
 #include <condition_variable>
 #include <map>
@@ -287,9 +288,10 @@ TEST(DistributedExecutor, EveryProcessEndsWithTheSingleProcessRowsBandsByCost) {
 
 // With one worker the bands follow the work, not the wall time: process 0 sleeps 30 ms a
 // frame (as when another program holds its core), on rows that cost the same CPU everywhere,
-// so the bands must stay equal, give or take the one macroblock row that CPU-time noise on a
+// so the bands must stay equal, on average within the one macroblock row that CPU-time noise on a
 // loaded machine can move (the full suite at load 4 measured 5.9 ms against ~5 ms for the same
-// rows). Balanced by wall time, process 0 would lose most of its rows to the 30 ms.
+// rows), in every frame within three (at load 10 one frame measured 6.4 ms and moved two).
+// Balanced by wall time, process 0 would keep about 20 of its 80 rows against the 30 ms.
 TEST(DistributedExecutor, BandsByCostFollowTheCpuTimeWithOneWorker) {
   Hub hub(2);
   std::vector<std::unique_ptr<HubCluster>> clusters;
@@ -319,16 +321,19 @@ edges:
   for (std::thread& t : threads) t.join();
   for (int p = 0; p < 2; ++p) ASSERT_FALSE(results[static_cast<std::size_t>(p)].failure) << "process " << p;
   int frames = 0;
+  double band_sum = 0.0;
   for (const ExecutionRecord& record : results[0].profile->records()) {
     if (results[0].profile->nodes()[record.node].name != "rows") continue;
     ++frames;
     for (const auto& [name, value] : record.counters) {
       if (name != "band_rows") continue;
-      EXPECT_NEAR(value, 80, kBandRowAlignment) << "frame " << record.frame << ": " << record.thread_cpu_ns / 1e6 << " ms CPU, "
-                           << record.ms() << " ms wall";
+      band_sum += value;
+      EXPECT_NEAR(value, 80, 3 * kBandRowAlignment) << "frame " << record.frame << ": " << record.thread_cpu_ns / 1e6
+                                                    << " ms CPU, " << record.ms() << " ms wall";
     }
   }
   EXPECT_EQ(frames, 8);
+  EXPECT_NEAR(band_sum / std::max(frames, 1), 80, kBandRowAlignment);
 }
 
 }  // namespace
