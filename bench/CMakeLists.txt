@@ -42,7 +42,7 @@ if(TARGET r2m_shade_fixture)
 endif()
 if(TARGET r2m_shade_fixture)
   # Runs the built r2m (every lightcut rule in the shipped pipelines): build r2m first.
-  r2m_bench(lightcut_budget_bench LIBS r2m_shade_fixture yaml-cpp nlohmann_json::nlohmann_json)
+  r2m_bench(lightcut_budget_bench LIBS r2m_shade_fixture r2m_app yaml-cpp nlohmann_json::nlohmann_json)
   if(TARGET lightcut_budget_bench)
     target_compile_definitions(lightcut_budget_bench PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>"
                                R2M_BENCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

@@ -26,6 +26,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <string>
@@ -38,6 +39,7 @@
 #include <oneapi/tbb/global_control.h>
 #include <yaml-cpp/yaml.h>
 
+#include "app/compare/image_files.h"
 #include "bench/machine.h"
 #include "nodes/accel/accel.h"
 #include "nodes/shade/shading_fixture.h"
@@ -65,17 +67,10 @@ std::vector<std::string> split(const std::string& text, char separator) {
   return parts;
 }
 
+// The run's aux buffer, as r2m compare reads it; empty when the run did not write it.
 std::vector<float> read_pfm(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::string magic;
-  int width = 0, height = 0;
-  double scale = 0;
-  in >> magic >> width >> height >> scale;
-  in.get();
-  std::vector<float> values(static_cast<std::size_t>(std::max(0, width)) * std::max(0, height) *
-                            (magic == "PF" ? 3 : 1));
-  in.read(reinterpret_cast<char*>(values.data()), static_cast<std::streamsize>(values.size() * sizeof(float)));
-  return in ? values : std::vector<float>{};
+  std::optional<app::FloatImage> image = app::read_pfm(path);
+  return image ? std::move(image->pixels) : std::vector<float>{};
 }
 
 fs::path aux(const fs::path& run, int frame, const std::string& name) {

@@ -52,6 +52,7 @@
 #include <memory>
 #include <stdexcept>
 
+#include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
 #include <fstream>
@@ -133,9 +134,9 @@ TEST_F(CoupledPipeline, CutsSpendTheirBudget) {
   EXPECT_GT(cached_fractions[1], cached_fractions[2]);
 }
 
-// The same budget on Sponza (textures, many occluders, 8,900 VPLs), its default pipeline.
-TEST(LightcutBudget, SpentOnSponza) {
-  if (!testing::assets_available("sponza")) GTEST_SKIP() << "R2M_ASSETS has no sponza";
+// The budget criteria on one scene's default pipeline against its ground truth, at qscale 2 and
+// 48 (3 frames at the tests' size).
+void expect_budget_spent(const std::string& scene) {
   testing::TemporaryFolder folder;
   for (int qscale : {2, 48}) {
     coupling::RunSettings settings;
@@ -143,35 +144,25 @@ TEST(LightcutBudget, SpentOnSponza) {
     settings.dump_aux = true;
     settings.frames = 3;
     const std::filesystem::path base = folder.path() / ("q" + std::to_string(qscale));
-    const coupling::Run truth = coupling::run_pipeline("sponza-groundtruth.yaml", settings, base / "truth");
-    const coupling::Run per_pixel = coupling::run_pipeline("sponza.yaml", settings, base / "cuts");
+    const coupling::Run truth = coupling::run_pipeline(fmt::format("{}-groundtruth.yaml", scene), settings, base / "truth");
+    const coupling::Run per_pixel = coupling::run_pipeline(fmt::format("{}.yaml", scene), settings, base / "cuts");
     ASSERT_TRUE(truth.ok()) << truth.result.output;
     ASSERT_TRUE(per_pixel.ok()) << per_pixel.result.output;
-    const coupling::BudgetSpent spent = print_budget("sponza per-pixel cuts", qscale, per_pixel, truth);
-    EXPECT_LE(spent.over, 0.01) << "qscale " << qscale;
-    EXPECT_GE(spent.p99, 0.6) << "qscale " << qscale;
+    const coupling::BudgetSpent spent = print_budget(fmt::format("{} per-pixel cuts", scene).c_str(), qscale, per_pixel, truth);
+    EXPECT_LE(spent.over, 0.01) << scene << ", qscale " << qscale;
+    EXPECT_GE(spent.p99, 0.6) << scene << ", qscale " << qscale;
   }
 }
 
-// The same budget where eye paths pass mirrors and glass: the cuts shade the surfaces at the
-// paths' ends, with the paths' throughput in their albedo (per-pixel cuts only).
-TEST(LightcutBudget, SpentOnCornellGlass) {
-  testing::TemporaryFolder folder;
-  for (int qscale : {2, 48}) {
-    coupling::RunSettings settings;
-    settings.qscale = qscale;
-    settings.dump_aux = true;
-    settings.frames = 3;
-    const std::filesystem::path base = folder.path() / ("q" + std::to_string(qscale));
-    const coupling::Run truth = coupling::run_pipeline("cornell-glass-groundtruth.yaml", settings, base / "truth");
-    const coupling::Run per_pixel = coupling::run_pipeline("cornell-glass.yaml", settings, base / "cuts");
-    ASSERT_TRUE(truth.ok()) << truth.result.output;
-    ASSERT_TRUE(per_pixel.ok()) << per_pixel.result.output;
-    const coupling::BudgetSpent spent = print_budget("cornell-glass per-pixel cuts", qscale, per_pixel, truth);
-    EXPECT_LE(spent.over, 0.01) << "qscale " << qscale;
-    EXPECT_GE(spent.p99, 0.6) << "qscale " << qscale;
-  }
+// The same budget on Sponza (textures, many occluders, 8,900 VPLs), its default pipeline.
+TEST(LightcutBudget, SpentOnSponza) {
+  if (!testing::assets_available("sponza")) GTEST_SKIP() << "R2M_ASSETS has no sponza";
+  expect_budget_spent("sponza");
 }
+
+// The same budget where eye paths pass mirrors and glass: the cuts shade the surfaces at the
+// paths' ends, with the paths' throughput in their albedo.
+TEST(LightcutBudget, SpentOnCornellGlass) { expect_budget_spent("cornell-glass"); }
 
 // The coded-frame measures of `r2m compare` over the steered frames (1..): decoded luma
 // against the decoded ground truth and against the uncoded ground truth.
