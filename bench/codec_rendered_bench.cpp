@@ -33,6 +33,7 @@
 
 #include <tbb/global_control.h>
 
+#include "bench/bench_files.h"
 #include "bench/codec_bench_support.h"
 #include "graph/executor.h"
 #include "graph/node.h"
@@ -45,12 +46,10 @@ using namespace r2m;
 using namespace r2m::codec::bench;
 namespace fs = std::filesystem;
 
-namespace {
+using r2m::bench::asset_present;
+using r2m::bench::source_dir;
 
-fs::path source_dir() {
-  if (const char* dir = std::getenv("R2M_SOURCE_DIR")) return dir;
-  return R2M_BENCH_SOURCE_DIR;
-}
+namespace {
 
 fs::path field_path(const fs::path& directory, int frame, int reference) {
   return directory / "motion" / (std::to_string(frame) + "_" + std::to_string(reference) + ".field");
@@ -281,11 +280,6 @@ void print_stream_hashes(const Frames& frames, const MotionOf& motion_of) {
                 static_cast<unsigned long long>(original_only.stream.value),
                 static_cast<unsigned long long>(original_only.dct.value));
   }
-}
-
-bool asset_present(const std::string& name) {
-  const char* assets = std::getenv("R2M_ASSETS");
-  return assets && fs::exists(fs::path(assets) / name);
 }
 
 }  // namespace

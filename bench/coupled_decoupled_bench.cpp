@@ -63,6 +63,7 @@
 
 #include "app/compare/image_files.h"
 #include "app/compare/measurement.h"
+#include "bench/pipeline_rewrite.h"
 #include "bench/machine.h"
 #include "nodes/sink/video_decoder.h"
 
@@ -70,21 +71,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
+using r2m::bench::asset_present;
+using r2m::bench::source_dir;
+using r2m::bench::load_pipeline;
+using r2m::bench::write_pipeline;
+
 using r2m::bench::cpu_model;
-
-fs::path source_dir() {
-  if (const char* dir = std::getenv("R2M_SOURCE_DIR")) return dir;
-  // A relative __FILE__ (ccache's base_dir rewrites it) is relative to the folder this was
-  // compiled in, which is the one the executable is built into.
-  const fs::path file(__FILE__);
-  const fs::path absolute = file.is_absolute() ? file : fs::read_symlink("/proc/self/exe").parent_path() / file;
-  return absolute.lexically_normal().parent_path().parent_path();
-}
-
-bool asset_present(const std::string& name) {
-  const char* assets = std::getenv("R2M_ASSETS");
-  return assets && fs::exists(fs::path(assets) / name);
-}
 
 double load_average() {
   std::ifstream in("/proc/loadavg");
@@ -235,15 +227,6 @@ fs::path video_of(const fs::path& out) {
   for (const auto& entry : fs::directory_iterator(out))
     if (entry.path().extension() == ".mpg" || entry.path().extension() == ".m2v") return entry.path();
   return out / "video.mpg";
-}
-
-// A pipeline of pipelines/ loaded for rewriting; its scene path made absolute, since the
-// rewritten file lives elsewhere.
-YAML::Node load_pipeline(const std::string& name) {
-  const fs::path original = source_dir() / "pipelines" / (name + ".yaml");
-  YAML::Node pipeline = YAML::LoadFile(original.string());
-  pipeline["scene"] = (original.parent_path() / pipeline["scene"].as<std::string>()).lexically_normal().string();
-  return pipeline;
 }
 
 // <scene>.yaml coding its displayed frames a second time with <scene>-decoupled.yaml's encoder.

@@ -44,27 +44,19 @@
 #include <yaml-cpp/yaml.h>
 
 #include "nodes/sink/video_decoder.h"
+#include "bench/pipeline_rewrite.h"
 #include "bench/machine.h"
 
 namespace {
 
 namespace fs = std::filesystem;
 
+using r2m::bench::asset_present;
+using r2m::bench::source_dir;
+using r2m::bench::load_pipeline;
+using r2m::bench::write_pipeline;
+
 using r2m::bench::cpu_model;
-
-fs::path source_dir() {
-  if (const char* dir = std::getenv("R2M_SOURCE_DIR")) return dir;
-  // A relative __FILE__ (ccache's base_dir rewrites it) is relative to the folder this was
-  // compiled in, which is the one the executable is built into.
-  const fs::path file(__FILE__);
-  const fs::path absolute = file.is_absolute() ? file : fs::read_symlink("/proc/self/exe").parent_path() / file;
-  return absolute.lexically_normal().parent_path().parent_path();
-}
-
-bool asset_present(const std::string& name) {
-  const char* assets = std::getenv("R2M_ASSETS");
-  return assets && fs::exists(fs::path(assets) / name);
-}
 
 struct Figures {
   bool ok = false;
@@ -119,22 +111,6 @@ Figures run(const fs::path& pipeline, int size, int frames, int qscale, const fs
   }
   figures.ok = true;
   return figures;
-}
-
-// A pipeline of pipelines/ loaded for rewriting; its scene path made absolute, since the
-// rewritten file lives elsewhere.
-YAML::Node load_pipeline(const std::string& name, const std::string& new_name) {
-  const fs::path original = source_dir() / "pipelines" / (name + ".yaml");
-  YAML::Node pipeline = YAML::LoadFile(original.string());
-  pipeline["pipeline"] = new_name;
-  pipeline["scene"] = (original.parent_path() / pipeline["scene"].as<std::string>()).lexically_normal().string();
-  return pipeline;
-}
-
-fs::path write_pipeline(const YAML::Node& pipeline, const fs::path& folder) {
-  const fs::path path = folder / (pipeline["pipeline"].as<std::string>() + ".yaml");
-  std::ofstream(path) << pipeline;
-  return path;
 }
 
 // <scene>.yaml without the coupling: the nodes dct_threshold and reproject and every edge that

@@ -40,6 +40,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "app/compare/image_files.h"
+#include "bench/pipeline_rewrite.h"
 #include "bench/machine.h"
 #include "nodes/accel/accel.h"
 #include "nodes/shade/shading_fixture.h"
@@ -47,17 +48,12 @@
 namespace {
 
 namespace fs = std::filesystem;
+
+using r2m::bench::asset_present;
+using r2m::bench::source_dir;
+using r2m::bench::load_pipeline;
+using r2m::bench::write_pipeline;
 using namespace r2m;
-
-fs::path source_dir() {
-  if (const char* dir = std::getenv("R2M_SOURCE_DIR")) return dir;
-  return R2M_BENCH_SOURCE_DIR;
-}
-
-bool asset_present(const std::string& name) {
-  const char* assets = std::getenv("R2M_ASSETS");
-  return assets && fs::exists(fs::path(assets) / name);
-}
 
 std::vector<std::string> split(const std::string& text, char separator) {
   std::vector<std::string> parts;
@@ -183,20 +179,6 @@ double raw_occlusion_per_cpu_second(const fs::path& scene_file, int anchors, dou
   const double start = cpu_seconds();
   for (RTCRay16& packet : all) frame.accel->occluded16(valid, packet);
   return packets * 16.0 / (cpu_seconds() - start);
-}
-
-YAML::Node load_pipeline(const std::string& name, const std::string& new_name) {
-  const fs::path original = source_dir() / "pipelines" / (name + ".yaml");
-  YAML::Node pipeline = YAML::LoadFile(original.string());
-  pipeline["pipeline"] = new_name;
-  pipeline["scene"] = (original.parent_path() / pipeline["scene"].as<std::string>()).lexically_normal().string();
-  return pipeline;
-}
-
-fs::path write_pipeline(const YAML::Node& pipeline, const fs::path& folder) {
-  const fs::path path = folder / (pipeline["pipeline"].as<std::string>() + ".yaml");
-  std::ofstream(path) << pipeline;
-  return path;
 }
 
 // "stopping[:error_scale[:looseness]]", the nodes' defaults for what is left out.
