@@ -179,7 +179,8 @@ Pipeline PipelineLoader::parse_text(const std::string& text, const std::string& 
     std::filesystem::path scene_path = scene.Scalar();
     if (scene_path.is_relative()) scene_path = std::filesystem::path(file_name).parent_path() / scene_path;
     info.scene_file = scene_path.lexically_normal();
-    if (!std::filesystem::exists(info.scene_file))
+    std::error_code unusable_name;
+    if (!std::filesystem::exists(info.scene_file, unusable_name))
       diagnostics.error(where(scene), fmt::format("scene file '{}' not found (looked for {})", scene.Scalar(),
                                                   info.scene_file.string()));
   }

@@ -21,13 +21,24 @@ namespace fs = std::filesystem;
 
 namespace loading {
 
-// Relative paths resolve against the scene file's folder, then each R2M_ASSETS folder.
+// Relative paths resolve against the scene file's folder, then each R2M_ASSETS folder. The
+// non-throwing filesystem calls matter: a name from a user's file may be too long or otherwise
+// unusable as a path, which is "not found" for the caller to report, not an exception.
 std::optional<fs::path> resolve(const Context& ctx, const fs::path& folder, const std::string& name) {
+  const auto found = [](const fs::path& candidate) -> std::optional<fs::path> {
+    std::error_code error;
+    if (!fs::exists(candidate, error)) return std::nullopt;
+    fs::path canonical = fs::weakly_canonical(candidate, error);
+    return error ? candidate : canonical;
+  };
   const fs::path relative(name);
-  if (relative.is_absolute()) return fs::exists(relative) ? std::optional<fs::path>(relative) : std::nullopt;
-  if (fs::exists(folder / relative)) return fs::weakly_canonical(folder / relative);
+  if (relative.is_absolute()) {
+    std::error_code error;
+    return fs::exists(relative, error) ? std::optional<fs::path>(relative) : std::nullopt;
+  }
+  if (std::optional<fs::path> path = found(folder / relative)) return path;
   for (const fs::path& root : ctx.search_path)
-    if (fs::exists(root / relative)) return fs::weakly_canonical(root / relative);
+    if (std::optional<fs::path> path = found(root / relative)) return path;
   return std::nullopt;
 }
 

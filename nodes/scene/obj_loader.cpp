@@ -126,7 +126,8 @@ TriangleMesh load_obj(Context& ctx, const fs::path& path, const MeshAssignment& 
   std::vector<std::string> mtl_files;
   for (const NamedLine& lib : scan.mtllib) {
     const fs::path mtl = path.parent_path() / lib.name;
-    if (!fs::exists(mtl)) {
+    std::error_code unusable_name;
+    if (!fs::exists(mtl, unusable_name)) {
       missing_mtl.push_back(lib);
       continue;
     }

@@ -214,6 +214,13 @@ TEST(SceneErrors, TableOfBadInputs) {
        {{"m.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n"},
         {"m.mtl", "newmtl a\nKd 1 1 1\nmap_Kd gone.png\n"}},
        "texture file 'gone.png' not found", "", 0},
+      // Longer than a file name may be: the filesystem refuses it, which is "not found", not a crash.
+      {"mesh name too long for the filesystem",
+       std::string(kGoodMaterials) + "objects:\n  - {mesh: " + std::string(300, 'm') + ".obj}\n", {},
+       "mesh file '" + std::string(300, 'm') + ".obj' not found", "scene.yaml", 7},
+      {"MTL name too long for the filesystem", std::string(kGoodMaterials) + "objects:\n  - {mesh: m.obj}\n",
+       {{"m.obj", "mtllib " + std::string(300, 'l') + ".mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n"}},
+       "mtllib '" + std::string(300, 'l') + ".mtl' not found", "m.obj", 1},
       {"NaN vertex", std::string(kGoodMaterials) + "objects:\n  - {mesh: m.obj}\n",
        {{"m.obj", "v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n"}}, "non-finite coordinate", "m.obj", 3},
       {"infinite vertex", std::string(kGoodMaterials) + "objects:\n  - {mesh: m.obj}\n",
