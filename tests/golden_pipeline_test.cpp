@@ -3,6 +3,10 @@
 // to the rendered ones, stats and trace that name every node — not by hashes that any
 // optimisation would break. Bit-exactness is asserted only between runs of one build
 // (rerun, thread count), which is the determinism the product promises.
+#include <fstream>
+#include <iterator>
+
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <stb_image.h>
 
@@ -130,20 +134,41 @@ TEST_F(CornellBox, RerunAndSingleThreadGiveBitIdenticalVideo) {
   EXPECT_EQ(first, testing::read_bytes(folder_->path() / "c" / name));
 }
 
-TEST(StaticCornellBox, AccelerationUpdateIsCachedAfterFrameZero) {
+// Nothing moves: after frame 0 the geometry, photons, tree, eye rays and direct light are cached
+// by version, and the indirect light keeps every cut, those of frame 0's relative rule included,
+// whose error the encoder's map allows: from frame 2 on not one shadow ray is traced and every
+// displayed frame has the same bits (frame 1 may re-cut the few pixels whose map is tighter than
+// the relative rule's cut).
+TEST(StaticCornellBox, FramesAfterTheFirstAreCachedOrKeptAndIdentical) {
   TemporaryFolder folder;
-  const auto result = run_r2m(std::string("run pipelines/cornell-box-static.yaml ") + kSmall + " --out '" +
+  const auto result = run_r2m(std::string("run pipelines/cornell-box-static.yaml ") + kSmall + " --save-frames --out '" +
                               folder.path().string() + "'");
   ASSERT_EQ(result.exit_code, 0) << result.output;
   const auto stats = read_json(folder.path() / "stats.json");
-  int checked = 0;
-  for (const auto& frame : stats["frames"])
-    for (const auto& [name, node] : frame["nodes"].items())
+  int checked = 0, shaders = 0;
+  for (const auto& frame : stats["frames"]) {
+    const int index = frame["index"].get<int>();
+    for (const auto& [name, node] : frame["nodes"].items()) {
       if (node["type"] == "accel_update") {
-        EXPECT_EQ(node["cached"].get<bool>(), frame["index"].get<int>() != 0) << "frame " << frame["index"];
+        EXPECT_EQ(node["cached"].get<bool>(), index != 0) << "frame " << index;
         ++checked;
       }
+      if (node["type"] == "cached_indirect" && index >= 2) {
+        EXPECT_EQ(node["counters"]["shadow_rays"].get<double>(), 0.0) << "frame " << index;
+        EXPECT_GT(node["counters"]["pixels_reused"].get<double>(), 0.0) << "frame " << index;
+        ++shaders;
+      }
+    }
+  }
   EXPECT_EQ(checked, kFrames);
+  EXPECT_EQ(shaders, kFrames - 2);
+  const auto bytes_of = [&](int index) {
+    std::ifstream in(folder.path() / "frames" / fmt::format("{:04d}.png", index), std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  const std::string second = bytes_of(1);
+  ASSERT_FALSE(second.empty());
+  for (int index = 2; index < kFrames; ++index) EXPECT_EQ(bytes_of(index), second) << "frame " << index;
 }
 
 }  // namespace

@@ -164,7 +164,7 @@ class CachedIndirect : public graph::Node {
         kept_.apply(reused, radiance->pixels, cut_sizes);
         context.counter("pixels_reused", static_cast<double>(std::count(reused.begin(), reused.end(), 1)));
         for (std::size_t i = 0; i < before.size(); ++i) before[i] = radiance->pixels[i] - before[i];
-        kept_.keep(gbuffer, light_version, geometry_version, meets, reused, std::move(before), cut_sizes,
+        kept_.keep(gbuffer, light_version, geometry_version, shared, meets, reused, std::move(before), cut_sizes,
                    context.band());
         frontiers_.remember(gbuffer, std::move(ratios));
       } else {

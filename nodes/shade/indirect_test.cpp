@@ -297,6 +297,43 @@ TEST(CachedIndirect, PerPixelCutsAreKeptWhileTheirDeltaYAllowsIt) {
   EXPECT_NEAR(harness.counter("pixels_reused"), static_cast<double>(kept), 1.0);
 }
 
+// The first frame has no map (the relative rule); the cuts it chose serve a later frame's map
+// wherever that map's ΔY is one they meet, so a still scene is not shaded again when the map
+// arrives. A map far tighter than the relative rule's cuts has every pixel cut afresh.
+TEST(CachedIndirect, RelativeRuleCutsServeAMapTheyMeet) {
+  const LitScene lit(cornell_box_static(), 48, 1000);
+  const double level = mean_luminance(*run_shader(brute_force_descriptor(), lit));
+  for (const double fraction : {1.0, 1e-4}) {
+    graph::NodeHarness harness(cached_indirect_descriptor(), {{"strategy", "per_pixel"}});
+    harness.set_input<accel::AccelState>("accel", lit.frame.accel, 11);
+    harness.set_input<camera::GBuffer>("gbuffer", lit.frame.gbuffer, 12);
+    harness.set_input<light::LightTree>("tree", lit.tree, 13);
+    harness.run(0);
+    const auto first = harness.output<image::RadianceImage>("radiance");
+    harness.set_input<perceptual::ThresholdMap>("threshold",
+                                                constant_map(*lit.frame.gbuffer, static_cast<float>(fraction * level)),
+                                                14);
+    harness.run(1);
+    const auto second = harness.output<image::RadianceImage>("radiance");
+    const camera::GBuffer& g = *lit.frame.gbuffer;
+    std::size_t lit_pixels = 0, same = 0;
+    for (std::size_t i = 0; i < g.pixel_count(); ++i) {
+      if (!g.hit(i)) continue;
+      ++lit_pixels;
+      same += std::memcmp(&second->pixels[i], &first->pixels[i], sizeof(glm::vec3)) == 0;
+    }
+    if (fraction >= 1.0) {
+      EXPECT_EQ(harness.counter("pixels_reused"), static_cast<double>(lit_pixels)) << "a loose map keeps every cut";
+      EXPECT_EQ(same, lit_pixels);
+      EXPECT_EQ(harness.counter("shadow_rays"), 0.0);
+    } else {
+      // Only cuts refined to single lights everywhere (no error left) meet a map this tight.
+      EXPECT_LT(harness.counter("pixels_reused"), 0.05 * static_cast<double>(lit_pixels));
+      EXPECT_GT(harness.counter("shadow_rays"), 0.0);
+    }
+  }
+}
+
 TEST(CachedIndirect, ResultsDoNotDependOnTheThreadCount) {
   const LitScene lit(cornell_box_static(), 48, 800);
   const auto all_threads = run_shader(cached_indirect_descriptor(), lit);

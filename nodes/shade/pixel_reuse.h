@@ -27,17 +27,20 @@ class PixelReuse {
                                      graph::RowBand rows) const;
   // Adds the kept results of the reusable pixels to `radiance` and `cut_sizes`.
   void apply(std::span<const std::uint8_t> reusable, std::span<glm::vec3> radiance, std::span<float> cut_sizes) const;
-  // Keeps this frame's results: `added` is what the shader added to each pixel's radiance,
-  // `meets` the smallest ΔY each shaded pixel's cut is good for (a reused pixel keeps its old
-  // one). Only the rows of `rows` are kept (those this shader computed: its band under mpirun).
+  // Keeps this frame's results: `steering` the ΔY each pixel was shaded for (negative: the
+  // relative rule), `added` what the shader added to each pixel's radiance, `meets` the
+  // smallest ΔY each shaded pixel's cut is good for (a reused pixel keeps its old one). Only the
+  // rows of `rows` are kept (those this shader computed: its band under mpirun).
   void keep(std::shared_ptr<const camera::GBuffer> gbuffer, std::uint64_t light_version,
-            std::uint64_t geometry_version, std::span<const float> meets, std::span<const std::uint8_t> reused,
-            std::vector<glm::vec3> added, std::span<const float> cut_sizes, graph::RowBand rows);
+            std::uint64_t geometry_version, std::span<const float> steering, std::span<const float> meets,
+            std::span<const std::uint8_t> reused, std::vector<glm::vec3> added, std::span<const float> cut_sizes,
+            graph::RowBand rows);
 
  private:
   std::shared_ptr<const camera::GBuffer> gbuffer_;
   std::uint64_t light_version_ = 0, geometry_version_ = 0;
-  std::vector<float> thresholds_;
+  std::vector<float> thresholds_;            // per pixel, the smallest ΔY its kept cut meets
+  std::vector<std::uint8_t> kept_relative_;  // per pixel, whether the relative rule chose it
   std::vector<glm::vec3> added_;
   std::vector<float> cut_sizes_;
   graph::RowBand rows_;

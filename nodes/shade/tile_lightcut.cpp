@@ -496,7 +496,7 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
       cuts.frontier_ratio[i] = threshold[i] > 0.0f ? frontier[i] / threshold[i] : 0.0f;
       // Back in ΔY units: without this point's scale and looseness.
       const float factor = scale * looseness_factor[i];
-      cuts.meets[i] = relative >> i & 1u ? -1.0f : (factor > 0.0f ? fits[i] / factor : 0.0f);
+      cuts.meets[i] = factor > 0.0f ? fits[i] / factor : 0.0f;
     }
   };
   const auto shade = [&](unsigned lanes_to_shade) {

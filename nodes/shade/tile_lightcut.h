@@ -72,8 +72,9 @@ struct TileCuts {
   std::array<std::uint32_t, kTileLanes> cut_size{};
   std::array<float, kTileLanes> frontier{};        // the τ of each point's cut
   std::array<float, kTileLanes> frontier_ratio{};  // τ / (k·ΔY): a guess for its neighbours
-  // The smallest ΔY for which the stopping rule accepts this same cut (≤ the point's ΔY; -1
-  // under the relative rule): a result kept for a later frame holds for any ΔY at least this.
+  // The smallest ΔY for which the stopping rule accepts this same cut (≤ the point's ΔY; under
+  // the relative rule, the ΔY its relative threshold came to): a result kept for a later frame
+  // holds for any ΔY at least this.
   std::array<float, kTileLanes> meets{};
   std::uint64_t shadow_rays = 0;
   std::uint32_t walks = 0;  // depth-first walks over the tree (search and shading)
