@@ -51,9 +51,10 @@
 //
 // Path reuse (`reuse_paths`). The node keeps every photon path of its previous frame
 // (PhotonPathCache, about 40 bytes per hit: 20 MB for the default Cornell box) and, while the
-// lights and parameters stay the same, traces again only the paths that met a dynamic
-// object's bounds then or meet them now; the others went through static geometry only and
-// are unchanged hit for hit. The fixed-point sums lose the stale paths' old deposits and gain
+// parameters and the lights' powers stay the same, traces again only the paths that left a
+// light that moved or changed, or met a dynamic object's bounds then or meet them now; the
+// others left the same light the same way through static geometry only and are unchanged hit
+// for hit (a moving lantern makes its own photons stale, not the sun's). The fixed-point sums lose the stale paths' old deposits and gain
 // their new ones exactly, so the output has the same bits as tracing every path (tested).
 // Counter retraced_paths says how many were traced.
 //

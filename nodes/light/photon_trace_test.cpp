@@ -234,6 +234,46 @@ TEST(PhotonTracing, ReusedPathsGiveTheBitsOfAFullTrace) {
   }
 }
 
+// A light that moves makes stale only the paths that left it: with the area light still and a
+// bulb moving, the bulb's photons are traced again and the area light's kept, and the result
+// has the bits of a full trace.
+TEST(PhotonTracing, PathsOfAMovingLightAloneAreTracedAgain) {
+  BoxOptions box_options;
+  box_options.extra_lights =
+      "  - {name: bulb, type: point, position: [0.3, 0.8, 0.3], intensity: [0.004, 0.004, 0.004],\n"
+      "     animation: {keys: [{time: 0, translate: [0, 0, 0]}, {time: 1, translate: [0.4, 0, 0.4]}]}}\n";
+  const Fixture box(box_options);
+  const AnchorSet anchors = sample_anchors(*box.at(0.0), 500, 0);
+  const HaltonSequence halton(0);
+  const PhotonOptions options = small_options(30000, 4);
+  PhotonPathCache cache;
+  const double times[] = {0.0, 0.2, 0.5, 0.5};
+  std::uint64_t first_moving_retrace = 0;
+  for (int frame = 0; frame < 4; ++frame) {
+    SCOPED_TRACE(frame);
+    const auto accel = box.at(times[frame]);
+    PhotonResult cached, full;
+    oneapi::tbb::task_arena(2).execute([&] { cached = trace_photons(*accel, anchors, halton, options, &cache); });
+    oneapi::tbb::task_arena(1).execute([&] { full = trace_photons(*accel, anchors, halton, options); });
+    ASSERT_EQ(cached.anchor_flux.size(), full.anchor_flux.size());
+    EXPECT_EQ(std::memcmp(cached.anchor_flux.data(), full.anchor_flux.data(), full.anchor_flux.size() * sizeof(glm::vec3)),
+              0);
+    EXPECT_EQ(cached.hits, full.hits);
+    EXPECT_EQ(cached.unsplatted_hits, full.unsplatted_hits);
+    if (frame == 0) {
+      EXPECT_EQ(cached.retraced_paths, options.photons);
+    } else if (frame == 3) {
+      EXPECT_EQ(cached.retraced_paths, 0u) << "nothing moved";
+    } else {
+      // The bulb's share of the photons: every one of its paths, none of the area light's.
+      EXPECT_GT(cached.retraced_paths, 0u);
+      EXPECT_LT(cached.retraced_paths, options.photons / 2);
+      if (frame == 1) first_moving_retrace = cached.retraced_paths;
+      else EXPECT_EQ(cached.retraced_paths, first_moving_retrace) << "the same photon indices pick the bulb";
+    }
+  }
+}
+
 TEST(PhotonTracing, AnchorsAreSpreadByArea) {
   const Fixture box(BoxOptions{});
   const AnchorSet anchors = sample_anchors(*box.at(0.0), 1200, 0);

@@ -160,6 +160,7 @@ struct StoredPath {
   std::uint8_t vertex_count = 0;
   std::uint8_t vertex_capacity = 0;  // slots it owns there, from first_vertex on
   bool near_dynamic = false;  // met a dynamic object or its bounds when it was traced
+  std::uint32_t source = 0;   // the light it left: its paths go stale when that light moves
 };
 
 // A retraced path overwrites its old slots when it fits and moves to the end otherwise, so a
@@ -233,7 +234,8 @@ struct PhotonPathCache::State {
   std::shared_ptr<const scene::Scene> scene;  // held, so that its address stays its own
   const AnchorSet* anchors = nullptr;
   const HaltonSequence* halton = nullptr;
-  std::vector<std::uint32_t> signature;  // the bits of the sources and options the paths were traced with
+  // The bits of the sources and options the paths were traced with (TraceSignature).
+  std::vector<std::uint32_t> shared_signature, source_signatures;
   std::vector<ChunkPaths> chunks;
   std::unique_ptr<std::atomic<std::int64_t>[]> deposits;  // 3 per anchor, fixed point
   double units_per_watt = 0.0;
@@ -249,19 +251,33 @@ void PhotonPathCache::reset() { state_.reset(); }
 namespace {
 
 // Everything a trace depends on besides the static scene, the anchors and the sequence.
-std::vector<std::uint32_t> trace_signature(const std::vector<PhotonSource>& sources, const PhotonOptions& options,
-                                           int bounces, std::size_t k) {
-  std::vector<std::uint32_t> bits;
-  const auto add = [&](float value) { bits.push_back(std::bit_cast<std::uint32_t>(value)); };
+// The bits a photon path depends on besides the geometry, in two parts. What every path
+// depends on: which light each photon index picks and the flux it carries (the lights' kinds
+// and selection weights), and the options. And per light, where and how it emits: a light that
+// moves or changes makes stale only the paths that left it.
+struct TraceSignature {
+  std::vector<std::uint32_t> shared;
+  std::vector<std::uint32_t> per_source;  // kSourceSignatureWords per source, in source order
+};
+constexpr std::size_t kSourceSignatureWords = 3 * 10 + 4;
+
+TraceSignature trace_signature(const std::vector<PhotonSource>& sources, const PhotonOptions& options, int bounces,
+                               std::size_t k) {
+  TraceSignature signature;
+  std::vector<std::uint32_t>* bits = &signature.shared;
+  const auto add = [&](float value) { bits->push_back(std::bit_cast<std::uint32_t>(value)); };
   const auto add_vector = [&](const glm::vec3& v) {
     for (int c = 0; c < 3; ++c) add(v[c]);
   };
   const auto add_integer = [&](std::uint64_t value) {
-    bits.push_back(static_cast<std::uint32_t>(value));
-    bits.push_back(static_cast<std::uint32_t>(value >> 32));
+    bits->push_back(static_cast<std::uint32_t>(value));
+    bits->push_back(static_cast<std::uint32_t>(value >> 32));
   };
   for (const PhotonSource& source : sources) {
+    bits = &signature.shared;
     add_integer(static_cast<std::uint64_t>(source.kind));
+    add_integer(std::bit_cast<std::uint64_t>(source.selection_weight));
+    bits = &signature.per_source;
     for (const glm::vec3* v : {&source.corner0, &source.corner1, &source.corner2, &source.position, &source.direction,
                                &source.power, &source.intensity, &source.spot.position, &source.spot.direction,
                                &source.spot.intensity})
@@ -270,8 +286,8 @@ std::vector<std::uint32_t> trace_signature(const std::vector<PhotonSource>& sour
     add(source.spot.cos_inner);
     add(source.spot.cos_outer);
     add(source.cone_solid_angle);
-    add_integer(std::bit_cast<std::uint64_t>(source.selection_weight));
   }
+  bits = &signature.shared;
   add_integer(sources.size());
   add_integer(options.photons);
   add_integer(static_cast<std::uint64_t>(bounces));
@@ -282,7 +298,7 @@ std::vector<std::uint32_t> trace_signature(const std::vector<PhotonSource>& sour
   add(options.normal_similarity);
   add_integer(options.dynamic_photons);
   add(options.ray_offset);
-  return bits;
+  return signature;
 }
 
 }  // namespace
@@ -412,23 +428,32 @@ PhotonResult trace_photons(const accel::AccelState& accel, const AnchorSet& anch
   PhotonPathCache::State* state = nullptr;
   bool reuse = false;
   std::unique_ptr<std::atomic<std::int64_t>[]> local_deposits;
+  // Per light, whether it changed since the paths were traced (only when they are reused).
+  std::vector<std::uint8_t> source_changed;
   if (cache) {
-    std::vector<std::uint32_t> signature = trace_signature(sources, options, bounces, k);
+    TraceSignature signature = trace_signature(sources, options, bounces, k);
     if (!cache->state_) cache->state_ = std::make_unique<PhotonPathCache::State>();
     state = cache->state_.get();
     reuse = state->scene == accel.scene_ptr() && state->anchors == &anchors && state->halton == &halton &&
-            state->signature == signature && state->units_per_watt == units_per_watt &&
-            state->chunks.size() == chunk_count;
-    if (!reuse) {
+            state->shared_signature == signature.shared && state->units_per_watt == units_per_watt &&
+            state->chunks.size() == chunk_count && state->source_signatures.size() == signature.per_source.size();
+    if (reuse) {
+      source_changed.assign(sources.size(), 0);
+      for (std::size_t source = 0; source < sources.size(); ++source)
+        source_changed[source] = !std::equal(signature.per_source.begin() + source * kSourceSignatureWords,
+                                             signature.per_source.begin() + (source + 1) * kSourceSignatureWords,
+                                             state->source_signatures.begin() + source * kSourceSignatureWords);
+    } else {
       *state = PhotonPathCache::State{};
       state->scene = accel.scene_ptr();
       state->anchors = &anchors;
       state->halton = &halton;
-      state->signature = std::move(signature);
+      state->shared_signature = std::move(signature.shared);
       state->units_per_watt = units_per_watt;
       state->chunks.resize(chunk_count);
       state->deposits = std::make_unique<std::atomic<std::int64_t>[]>(3 * anchors.anchors.size());
     }
+    state->source_signatures = std::move(signature.per_source);
   } else {
     local_deposits = std::make_unique<std::atomic<std::int64_t>[]>(3 * anchors.anchors.size());
   }
@@ -494,6 +519,7 @@ PhotonResult trace_photons(const accel::AccelState& accel, const AnchorSet& anch
         static_cast<std::size_t>(std::upper_bound(source_cdf.begin(), source_cdf.end(), pick) - source_cdf.begin()),
         sources.size() - 1);
     const PhotonSource& source = sources[source_index];
+    path.source = static_cast<std::uint32_t>(source_index);
     const float probability = static_cast<float>(source.selection_weight / total_weight);
     const float per_photon = 1.0f / (probability * static_cast<float>(photon_count));
     const float p1 = halton.sample(kPositionDimension, index), p2 = halton.sample(kPositionDimension + 1, index);
@@ -577,9 +603,9 @@ PhotonResult trace_photons(const accel::AccelState& accel, const AnchorSet& anch
     return path;
   };
 
-  // Whether a path traced at another state of the dynamic objects may differ at this one.
+  // Whether a path traced at another state of the dynamic objects and lights may differ at this one.
   const auto stale = [&](const StoredPath& path, const std::vector<PathVertex>& vertices) {
-    if (path.near_dynamic) return true;
+    if (path.near_dynamic || source_changed[path.source]) return true;
     glm::vec3 origin = path.origin;
     for (std::uint32_t v = path.first_vertex; v < path.first_vertex + path.vertex_count; ++v) {
       if (meets_dynamic(origin, vertices[v].position - origin, 1.0f)) return true;
