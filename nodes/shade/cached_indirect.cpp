@@ -25,8 +25,10 @@
 // Under mpirun, per_pixel renders by band; the irradiance cache is computed whole on every
 // process, as its record placement depends on the whole frame (README "Distributed runs").
 //
-// VPLs on dynamic objects (`dynamic_vpls`) are not in the tree: they are summed per pixel as
-// plain instant radiosity, each with its shadow ray (16-wide Embree packets).
+// VPLs on dynamic objects (`dynamic_vpls`) are not in the tree, whose topology is fixed: the
+// cache and the relative rule sum them per pixel as plain instant radiosity, each with its
+// shadow ray (16-wide Embree packets); per_pixel under a map cuts a small tree of their own
+// each frame with at most dynamic_share of ΔY, the anchors' cut taking what it left.
 // Bias control: distances are clamped at min_distance × the scene diagonal (the geometry term
 // G = cos θ_light / max(d², d_min²)), for tree, cache and dynamic VPLs alike. With
 // `compensation` rays per pixel, the light the clamp takes comes back by path tracing
@@ -44,6 +46,7 @@
 // | looseness          | real    | 0.5             | 0..1                      | ΔY grows where the bounds are looser still         |
 // | tile               | choice  | 4x4             | 4x4, 8x2, 16x1, 1x1       | pixels cut together (speed only, same image)       |
 // | threshold_share    | real    | 1               | 0..1                      | share of ΔY for these cuts (direct takes the rest) |
+// | dynamic_share      | real    | 0.2             | 0..1                      | per_pixel: most of ΔY the dynamic VPLs' cut takes  |
 // | min_distance       | real    | 0.01            | 0..1                      | distance clamp, fraction of the scene diagonal     |
 // | shadow_bias        | real    | 1e-4            | 0..0.1                    | ray origin offset, fraction of the scene diagonal  |
 // | accuracy           | real    | 0.1             | 0.01..2                   | Ward's a: record validity (smaller: more records)  |
@@ -69,7 +72,7 @@
 #include "nodes/shade/cached_indirect.h"
 
 #include <algorithm>
-
+#include <cmath>
 #include <numbers>
 
 #include "graph/node.h"
@@ -97,6 +100,7 @@ class CachedIndirect : public graph::Node {
         looseness_(static_cast<float>(setup.parameters.real("looseness"))),
         tile_(tile_named(setup.parameters.string("tile"))),
         threshold_share_(static_cast<float>(setup.parameters.real("threshold_share"))),
+        dynamic_share_(static_cast<float>(setup.parameters.real("dynamic_share"))),
         min_distance_fraction_(static_cast<float>(setup.parameters.real("min_distance"))),
         bias_fraction_(static_cast<float>(setup.parameters.real("shadow_bias"))),
         reuse_(setup.parameters.boolean("reuse")),
@@ -135,9 +139,34 @@ class CachedIndirect : public graph::Node {
     std::vector<float> cut_sizes(gbuffer->pixel_count(), 0.0f);
     const std::span<const glm::vec3> direct_pixels = direct_radiance_of(direct.get(), *gbuffer);
     // Dynamic-object VPLs first: their light is part of the pixel a relative rule counts.
-    const std::uint64_t dynamic_rays =
-        add_dynamic_vpls(*accel, *gbuffer, dynamic.get(), lightcut.min_distance, offset, radiance->pixels,
-                         context.band());
+    // Per pixel under a map they are cut too, from a tree of their own, with at most a share of
+    // each ΔY; the tree's cuts take what that cut left (ΔY² − its error², the cuts' errors
+    // adding as a root-sum-square), so a dynamic cut refined to its single lights costs the
+    // anchors nothing. Pixels under the relative rule take every dynamic VPL (a ΔY of 0).
+    std::uint64_t dynamic_rays = 0;
+    const bool cut_dynamic = per_pixel_ && dynamic_share_ > 0.0f && dynamic && !dynamic->lights.empty();
+    if (cut_dynamic) {
+      const light::LightTree dynamic_tree = light::LightTree::build(dynamic->lights, {.seed = 0});
+      std::vector<float> dynamic_thresholds = shared;
+      dynamic_thresholds.resize(gbuffer->pixel_count(), -1.0f);
+      for (float& t : dynamic_thresholds) t = t >= 0.0f ? t * dynamic_share_ : 0.0f;
+      light::LightcutOptions dynamic_cut = lightcut;
+      dynamic_cut.max_cut = dynamic_tree.light_count();
+      std::vector<float> dynamic_cut_sizes(gbuffer->pixel_count(), 0.0f);
+      std::vector<float> dynamic_error(gbuffer->pixel_count(), 0.0f);
+      PixelLightcutInputs inputs{accel.get(), gbuffer.get(), &dynamic_tree, dynamic_cut, offset,
+                                 dynamic_thresholds, {}, context.band(), tile_};
+      inputs.meets = dynamic_error;
+      dynamic_rays = lightcut_pixels(inputs, radiance->pixels, dynamic_cut_sizes).shadow_rays;
+      for (std::size_t i = 0; i < shared.size(); ++i)
+        if (shared[i] >= 0.0f) {
+          const float spent = std::clamp(dynamic_error[i], 0.0f, shared[i]);
+          shared[i] = std::sqrt(std::max(0.0f, shared[i] * shared[i] - spent * spent));
+        }
+    } else {
+      dynamic_rays = add_dynamic_vpls(*accel, *gbuffer, dynamic.get(), lightcut.min_distance, offset,
+                                      radiance->pixels, context.band());
+    }
     ShadingStatistics published;
     if (tree && !tree->empty()) {
       if (per_pixel_) {
@@ -239,6 +268,7 @@ class CachedIndirect : public graph::Node {
   float looseness_;
   PixelLightcutInputs::Tile tile_;
   float threshold_share_;
+  float dynamic_share_;
   float min_distance_fraction_;
   float bias_fraction_;
   bool reuse_;
@@ -285,6 +315,8 @@ const graph::NodeDescriptor& cached_indirect_descriptor() {
            tile_parameter(),
            {.name = "threshold_share", .kind = graph::ParamKind::real, .default_value = "1", .min = 0, .max = 1,
             .doc = "the share of the pixel's ΔY this node's cuts may take (direct_light may take the rest)"},
+           {.name = "dynamic_share", .kind = graph::ParamKind::real, .default_value = "0.2", .min = 0, .max = 1,
+            .doc = "per_pixel: most of ΔY a cut of the dynamic-object VPLs may take (0: all at every pixel)"},
            {.name = "min_distance", .kind = graph::ParamKind::real, .default_value = "0.01", .min = 0, .max = 1,
             .doc = "distance clamp as a fraction of the scene diagonal"},
            {.name = "shadow_bias", .kind = graph::ParamKind::real, .default_value = "1e-4", .min = 0, .max = 0.1,
