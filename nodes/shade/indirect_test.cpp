@@ -334,6 +334,43 @@ TEST(CachedIndirect, RelativeRuleCutsServeAMapTheyMeet) {
   }
 }
 
+// VPLs on a moving object under a map are cut from a tree of their own with at most
+// dynamic_share of ΔY, the anchors' cut taking what is left: fewer shadow rays than one per
+// dynamic VPL at every pixel, and the whole pixel still within ΔY of the brute-force sum of both.
+TEST(CachedIndirect, DynamicVplsAreCutWithinTheirShareOfTheBudget) {
+  const LitScene lit(cornell_box_static(), 48, 1000);
+  const camera::GBuffer& g = *lit.frame.gbuffer;
+  auto dynamic = std::make_shared<light::DynamicVpls>();
+  for (std::size_t i = 0; i < g.pixel_count(); i += 61)
+    if (g.hit(i)) dynamic->lights.push_back({g.position[i] + 0.05f * g.shading_normal[i], g.shading_normal[i], glm::vec3(0.002f)});
+  ASSERT_GT(dynamic->lights.size(), 20u);
+  const auto shade = [&](const graph::NodeDescriptor& descriptor, const std::map<std::string, std::string>& parameters,
+                         std::shared_ptr<const perceptual::ThresholdMap> map, double* rays) {
+    graph::NodeHarness harness(descriptor, parameters);
+    harness.set_input<accel::AccelState>("accel", lit.frame.accel);
+    harness.set_input<camera::GBuffer>("gbuffer", lit.frame.gbuffer);
+    harness.set_input<light::LightTree>("tree", lit.tree);
+    harness.set_input<light::DynamicVpls>("dynamic_vpls", dynamic);
+    if (map) harness.set_input<perceptual::ThresholdMap>("threshold", map);
+    harness.run(0);
+    if (rays) *rays = harness.counter("shadow_rays");
+    return harness.output<image::RadianceImage>("radiance");
+  };
+  const auto truth = shade(brute_force_descriptor(), {}, nullptr, nullptr);
+  const auto map = constant_map(g, static_cast<float>(0.02 * mean_luminance(*truth)));
+  double cut_rays = 0.0, summed_rays = 0.0;
+  const auto cut = shade(cached_indirect_descriptor(), {{"strategy", "per_pixel"}}, map, &cut_rays);
+  shade(cached_indirect_descriptor(), {{"strategy", "per_pixel"}, {"dynamic_share", "0"}}, map, &summed_rays);
+  EXPECT_LT(cut_rays, summed_rays);
+  std::size_t lit_pixels = 0, over = 0;
+  for (std::size_t i = 0; i < g.pixel_count(); ++i) {
+    if (!g.hit(i)) continue;
+    ++lit_pixels;
+    over += std::abs(image::luminance(cut->pixels[i]) - image::luminance(truth->pixels[i])) > map->threshold[i];
+  }
+  EXPECT_LE(over, lit_pixels / 100) << over << " of " << lit_pixels << " pixels beyond ΔY";
+}
+
 TEST(CachedIndirect, ResultsDoNotDependOnTheThreadCount) {
   const LitScene lit(cornell_box_static(), 48, 800);
   const auto all_threads = run_shader(cached_indirect_descriptor(), lit);
