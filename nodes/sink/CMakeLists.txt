@@ -7,4 +7,4 @@ target_link_libraries(r2m_sink PUBLIC r2m_deps r2m_graph r2m_ffmpeg_codec r2m_co
 
 r2m_test(sink_test SOURCES muxer_test.cpp mux_test.cpp video_decoder_test.cpp LIBS r2m_sink r2m_ffmpeg_codec)
 
-r2m_test(stream_test SOURCES stream_test.cpp LIBS r2m_sink)
+r2m_test(stream_test SOURCES stream_test.cpp LIBS r2m_sink PkgConfig::FFMPEG)

@@ -46,6 +46,28 @@ std::vector<std::uint8_t> sequence_header_of(const std::vector<std::uint8_t>& ac
   return {};
 }
 
+// The custom AVIOContext's write callback: hands the bytes to MuxerSettings::output. No
+// exception may cross libavformat's C frames, so a failing consumer becomes an I/O error.
+int write_to_output(void* opaque, std::uint8_t* data, int size) {
+  try {
+    (*static_cast<const std::function<void(const std::uint8_t*, std::size_t)>*>(opaque))(data, static_cast<std::size_t>(size));
+  } catch (...) {
+    return AVERROR_EXTERNAL;
+  }
+  return size;
+}
+
+// Closes what the muxer writes into: the file libavformat opened, or our custom AVIOContext.
+int close_output(AVFormatContext* format) {
+  if (format->pb == nullptr || (format->oformat->flags & AVFMT_NOFILE)) return 0;
+  if (format->flags & AVFMT_FLAG_CUSTOM_IO) {
+    av_freep(&format->pb->buffer);
+    avio_context_free(&format->pb);
+    return 0;
+  }
+  return avio_closep(&format->pb);
+}
+
 }  // namespace
 
 std::string muxer_format_for(const MuxerSettings& settings, codec::VideoStandard standard) {
@@ -75,7 +97,7 @@ struct Muxer::Context {
   ~Context() {
     av_packet_free(&packet);
     if (format != nullptr) {
-      if (format->pb != nullptr && !(format->oformat->flags & AVFMT_NOFILE)) avio_closep(&format->pb);
+      close_output(format);
       avformat_free_context(format);
     }
   }
@@ -131,7 +153,19 @@ Muxer::Muxer(const MuxerSettings& settings, const codec::StreamInfo& info)
     throw MuxError("out of memory setting up the muxer for " + settings_.path);
   }
 
-  if (!(format->oformat->flags & AVFMT_NOFILE)) {
+  if (format->oformat->flags & AVFMT_NOFILE) return;
+  if (settings_.output) {
+    // Large enough for most pictures in one call; a larger one arrives in several.
+    constexpr int kBufferBytes = 64 * 1024;
+    auto* buffer = static_cast<unsigned char*>(av_malloc(kBufferBytes));
+    if (buffer != nullptr)
+      format->pb = avio_alloc_context(buffer, kBufferBytes, 1, &settings_.output, nullptr, &write_to_output, nullptr);
+    if (format->pb == nullptr) {
+      av_free(buffer);
+      throw MuxError("out of memory setting up the muxer for " + settings_.path);
+    }
+    format->flags |= AVFMT_FLAG_CUSTOM_IO;
+  } else {
     const int opened = avio_open(&format->pb, settings_.path.c_str(), AVIO_FLAG_WRITE);
     if (opened < 0)
       throw MuxError(fmt::format("cannot open '{}' for writing: {}", settings_.path, av_error_text(opened)));
@@ -164,11 +198,17 @@ void Muxer::write_header(const codec::CodedPicture& first_picture) {
   }
   if (format_ == "mp4" && settings_.fragmented_mp4)
     av_dict_set(&options, "movflags", "+frag_keyframe+empty_moov+default_base_moof", 0);
+  for (const auto& [name, value] : settings_.format_options) av_dict_set(&options, name.c_str(), value.c_str(), 0);
   const int written = avformat_write_header(format, &options);
+  // libavformat leaves the options it did not apply in the dictionary.
+  const AVDictionaryEntry* unused = av_dict_get(options, "", nullptr, AV_DICT_IGNORE_SUFFIX);
+  const std::string unknown_option = unused != nullptr ? unused->key : "";
   av_dict_free(&options);
   if (written < 0)
     throw MuxError(fmt::format("cannot write the {} header of '{}': {}", format_, settings_.path, av_error_text(written)));
   header_written_ = true;
+  if (!unknown_option.empty())
+    throw MuxError(fmt::format("cannot mux '{}': the {} muxer has no option '{}'", settings_.path, format_, unknown_option));
 }
 
 void Muxer::write(const codec::CodedPicture& picture) {
@@ -219,7 +259,7 @@ void Muxer::close() {
   if (result >= 0 && format->pb != nullptr && !(format->oformat->flags & AVFMT_NOFILE)) {
     avio_flush(format->pb);
     if (format->pb->error < 0) result = format->pb->error;
-    const int closed = avio_closep(&format->pb);
+    const int closed = close_output(format);
     if (result >= 0 && closed < 0) result = closed;
     stage = "file";
   }

@@ -1,12 +1,16 @@
 #pragma once
-// libavformat muxing of coded MPEG pictures into a file: .m2v/.m1v (elementary stream),
-// .mpg/.mpeg (program stream), .ts, .mp4, .mkv. Packets are written and flushed as they
-// arrive, so that a run stopped early leaves a file that decodes up to its last complete
-// picture wherever the container allows it (elementary stream, TS, PS, Matroska, and
-// fragmented MP4, the MP4 default here).
+// libavformat muxing of coded MPEG pictures into a file (or, for live delivery, into memory):
+// .m2v/.m1v (elementary stream), .mpg/.mpeg (program stream), .ts, .mp4, .mkv. Packets are
+// written and flushed as they arrive, so that a run stopped early leaves a file that decodes
+// up to its last complete picture wherever the container allows it (elementary stream, TS,
+// PS, Matroska, and fragmented MP4, the MP4 default here).
+#include <cstdint>
+#include <functional>
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "nodes/codec/coded_picture.h"
 
@@ -21,6 +25,14 @@ struct MuxerSettings {
   bool low_latency = false;
   // MP4 as moof fragments, one per GOP, instead of a single moov written at close.
   bool fragmented_mp4 = true;
+  // When set, the muxed bytes go to this function (through a custom AVIOContext, each
+  // picture's as soon as it is written) instead of into the file `path`, which then only
+  // names the stream in messages.
+  std::function<void(const std::uint8_t* data, std::size_t size)> output;
+  // libavformat options (the format's AVOptions, e.g. "pat_period", or the context's, e.g.
+  // "max_delay"), applied after those the settings above imply; one it does not know is a
+  // MuxError.
+  std::vector<std::pair<std::string, std::string>> format_options;
 };
 
 // An I/O or libavformat failure; the message names the path and libavformat's reason.

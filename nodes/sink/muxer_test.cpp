@@ -177,6 +177,46 @@ TEST(Muxer, LowLatencyTransportStreamPresentsEarlier) {
   std::filesystem::remove(live);
 }
 
+// The in-memory output gets what the file gets, each picture's bytes as soon as it is written
+// (for the TS and the elementary stream; the program stream muxer fills whole packs first).
+TEST(Muxer, AnOutputFunctionReceivesTheFileBytesPictureByPicture) {
+  codec::StreamInfo info;
+  const std::vector<codec::CodedPicture> pictures = encode({"IPPP", 12, 1}, codec::VideoStandard::mpeg2, &info);
+  for (const char* format : {"mpegts", "mpeg2video"}) {
+    SCOPED_TRACE(format);
+    const std::filesystem::path path = temporary_path(std::string("memory.") + format);
+    mux(pictures, info, {.path = path.string(), .format = format});
+    std::vector<char> received;
+    std::size_t received_before = 0;
+    MuxerSettings settings{.path = "memory", .format = format};
+    settings.output = [&](const std::uint8_t* data, std::size_t size) { received.insert(received.end(), data, data + size); };
+    Muxer muxer(settings, info);
+    for (const auto& picture : pictures) {
+      muxer.write(picture);
+      EXPECT_GE(received.size(), received_before + picture.bytes.size()) << "display " << picture.display_index;
+      received_before = received.size();
+    }
+    muxer.close();
+    EXPECT_TRUE(received == file_bytes(path));
+    std::filesystem::remove(path);
+  }
+}
+
+TEST(Muxer, AnOptionTheFormatDoesNotKnowIsAnError) {
+  codec::StreamInfo info;
+  const std::vector<codec::CodedPicture> pictures = encode({"I-only", 1, 1}, codec::VideoStandard::mpeg2, &info);
+  MuxerSettings settings{.path = "memory", .format = "mpegts"};
+  settings.output = [](const std::uint8_t*, std::size_t) {};
+  settings.format_options = {{"pat_period", "1"}, {"no_such_option", "1"}};
+  Muxer muxer(settings, info);
+  try {
+    muxer.write(pictures[0]);
+    FAIL() << "an unknown option must fail";
+  } catch (const MuxError& error) {
+    EXPECT_NE(std::string(error.what()).find("no option 'no_such_option'"), std::string::npos) << error.what();
+  }
+}
+
 TEST(Muxer, UnwritablePathNamesThePathAndTheReason) {
   codec::StreamInfo info{.width = kSize, .height = kSize};
   try {

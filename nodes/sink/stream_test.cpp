@@ -1,7 +1,8 @@
-// The streaming nodes: mpeg_encode's MPEG-1 pictures in our in-memory MPEG-TS decode with
-// libavformat; stream_bitrate passes a channel's target on, and mpeg_encode's live bitrate input
-// follows it with a coarser qscale when it drops; stream_sink waits for the client and stops
-// when it left.
+// The streaming nodes: mpeg_encode's MPEG-1 pictures in the in-memory MPEG-TS that stream_sink
+// sends demux to the same elementary stream and decode with libavformat, laid out as a live
+// client's demuxer needs; stream_bitrate passes a channel's target on, and mpeg_encode's live
+// bitrate input follows it with a coarser qscale when it drops; stream_sink waits for the
+// client and stops when it left.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -9,7 +10,12 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <thread>
+
+extern "C" {
+#include <libavformat/avformat.h>
+}
 
 #include "graph/harness.h"
 #include "nodes/codec/mpeg_encode.h"
@@ -43,47 +49,82 @@ graph::PipelineInfo pipeline_info(int frames) {
   return info;
 }
 
-TEST(StreamTransport, CrcMatchesTheMpegSystemsCheckValue) {
-  // The CRC-32/MPEG-2 check value of "123456789".
-  const std::string text = "123456789";
-  EXPECT_EQ(mpeg_crc32(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()), 0x0376E6E7u);
-}
-
 // The streaming pipeline's encoder settings: MPEG-1, closed GOPs of I and P pictures.
 std::map<std::string, std::string> mpeg1_stream(std::string gop, std::string bitrate) {
   return {{"standard", "mpeg1"}, {"bitrate", std::move(bitrate)}, {"gop.n", std::move(gop)}, {"gop.m", "1"},
           {"gop.closed", "true"}};
 }
 
-TEST(StreamTransport, EncodedFramesDecodeWithLibavformatInWholePackets) {
-  const int frames = 20;
-  graph::NodeHarness encode(codec::mpeg_encode_descriptor(), mpeg1_stream("10", "8e5"), pipeline_info(frames));
+// One frame's TS bytes as the sink delivers them, beside the picture they carry.
+struct MuxedPicture {
+  codec::CodedPicture picture;
   std::vector<std::uint8_t> transport;
+};
+
+// mpeg_encode's pictures for `frames` frames of the moving test pattern through one writer.
+std::vector<MuxedPicture> mux_test_stream(int frames, const std::string& gop, std::vector<image::YuvFrame>* sources = nullptr) {
+  graph::NodeHarness encode(codec::mpeg_encode_descriptor(), mpeg1_stream(gop, "8e5"), pipeline_info(frames));
   std::optional<TransportStreamWriter> writer;
-  std::vector<image::YuvFrame> sources;
+  std::vector<MuxedPicture> muxed;
   for (int frame = 0; frame < frames; ++frame) {
     auto input = display_frame(frame);
-    sources.push_back(input->yuv);
+    if (sources) sources->push_back(input->yuv);
     encode.set_input<image::DisplayFrame>("frame", input);
     encode.run(frame);
     const auto stream = encode.output<codec::CodedPictures>("stream");
-    // One picture per frame, at once: I/P only, nothing waits for reordering.
-    ASSERT_EQ(stream->pictures.size(), 1u);
+    if (!writer) writer.emplace(stream->info);
     for (const codec::CodedPicture& picture : stream->pictures) {
-      EXPECT_EQ(picture.picture_type, picture.display_index % 10 == 0 ? 'I' : 'P');
-      EXPECT_EQ(picture.pts, picture.display_index);
-      if (!writer) writer.emplace(stream->info);
-      const std::size_t before = transport.size();
-      writer->write(picture, transport);
-      ASSERT_EQ((transport.size() - before) % TransportStreamWriter::kPacketSize, 0u);
-      EXPECT_EQ(transport[before], 0x47);
+      muxed.push_back({picture, {}});
+      writer->write(picture, muxed.back().transport);
     }
   }
-  const auto path = std::filesystem::temp_directory_path() / "r2m_stream_test.ts";
-  std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(transport.data()),
-                                               static_cast<std::streamsize>(transport.size()));
+  return muxed;
+}
+
+std::filesystem::path write_transport(const std::vector<MuxedPicture>& muxed, const std::string& name) {
+  const auto path = std::filesystem::temp_directory_path() / name;
+  std::ofstream file(path, std::ios::binary);
+  for (const MuxedPicture& m : muxed)
+    file.write(reinterpret_cast<const char*>(m.transport.data()), static_cast<std::streamsize>(m.transport.size()));
+  return path;
+}
+
+// The PES payloads of the file's video stream as libavformat's demuxer reads them, unparsed.
+std::vector<std::vector<std::uint8_t>> demux_pes_payloads(const std::filesystem::path& path) {
+  AVFormatContext* format = avformat_alloc_context();
+  format->flags |= AVFMT_FLAG_NOPARSE;
+  if (avformat_open_input(&format, path.c_str(), nullptr, nullptr) < 0) throw std::runtime_error("cannot open " + path.string());
+  std::vector<std::vector<std::uint8_t>> payloads;
+  AVPacket* packet = av_packet_alloc();
+  while (av_read_frame(format, packet) >= 0) {
+    payloads.emplace_back(packet->data, packet->data + packet->size);
+    av_packet_unref(packet);
+  }
+  av_packet_free(&packet);
+  avformat_close_input(&format);
+  return payloads;
+}
+
+TEST(StreamTransport, EncodedFramesDecodeWithLibavformatInWholePackets) {
+  const int frames = 20;
+  std::vector<image::YuvFrame> sources;
+  const std::vector<MuxedPicture> muxed = mux_test_stream(frames, "10", &sources);
+  // One picture per frame, at once: I/P only, nothing waits for reordering.
+  ASSERT_EQ(muxed.size(), static_cast<std::size_t>(frames));
+  for (const MuxedPicture& m : muxed) {
+    EXPECT_EQ(m.picture.picture_type, m.picture.display_index % 10 == 0 ? 'I' : 'P');
+    EXPECT_EQ(m.picture.pts, m.picture.display_index);
+    ASSERT_FALSE(m.transport.empty()) << "picture " << m.picture.display_index << " was not flushed when written";
+    ASSERT_EQ(m.transport.size() % TransportStreamWriter::kPacketSize, 0u);
+    EXPECT_EQ(m.transport[0], 0x47);
+  }
+  const auto path = write_transport(muxed, "r2m_stream_test.ts");
   const DecodedVideo decoded = decode_video(path.string());
+  // The elementary stream arrives as it left the encoder: one PES per picture, byte for byte.
+  const std::vector<std::vector<std::uint8_t>> payloads = demux_pes_payloads(path);
   std::filesystem::remove(path);
+  ASSERT_EQ(payloads.size(), muxed.size());
+  for (std::size_t i = 0; i < muxed.size(); ++i) EXPECT_TRUE(payloads[i] == muxed[i].picture.bytes) << "picture " << i;
   EXPECT_TRUE(decoded.error_messages.empty()) << decoded.error_messages.front();
   EXPECT_EQ(decoded.container, "mpegts");
   EXPECT_EQ(decoded.codec, "mpeg1video");
@@ -91,6 +132,73 @@ TEST(StreamTransport, EncodedFramesDecodeWithLibavformatInWholePackets) {
   for (int frame = 0; frame < frames; ++frame) {
     EXPECT_EQ(read_test_frame_number(decoded.frames[frame]), frame);
     EXPECT_GT(luma_psnr(sources[frame], decoded.frames[frame]), 25.0) << "frame " << frame;
+  }
+}
+
+std::int64_t read_timestamp(const std::uint8_t* p) {
+  return (static_cast<std::int64_t>((p[0] >> 1) & 0x7) << 30) | (p[1] << 22) | ((p[2] >> 1) << 15) | (p[3] << 7) | (p[4] >> 1);
+}
+
+// What a live client's demuxer relies on, packet by packet (JSMpeg reads no PAT or PMT and
+// ends a picture at its PES length or at a stuffed packet): every frame's message is one
+// PES on the video PID, with its length, a PCR in its first packet 100 ms behind the DTS,
+// stuffing only in its last packet; the tables come before I-pictures only.
+TEST(StreamTransport, EachPictureIsOneCompletePesWithAClockAndTablesBeforeIPictures) {
+  const std::vector<MuxedPicture> muxed = mux_test_stream(12, "5");
+  std::map<int, int> continuity;
+  std::int64_t first_pts = -1;
+  for (const MuxedPicture& m : muxed) {
+    SCOPED_TRACE("picture " + std::to_string(m.picture.display_index));
+    const std::vector<std::uint8_t>& ts = m.transport;
+    ASSERT_EQ(ts.size() % TransportStreamWriter::kPacketSize, 0u);
+    std::set<int> table_pids;
+    std::vector<const std::uint8_t*> video;
+    for (std::size_t at = 0; at < ts.size(); at += TransportStreamWriter::kPacketSize) {
+      const std::uint8_t* p = ts.data() + at;
+      ASSERT_EQ(p[0], 0x47);
+      const int pid = ((p[1] & 0x1f) << 8) | p[2];
+      if (continuity.count(pid)) {
+        EXPECT_EQ(p[3] & 0x0f, (continuity[pid] + 1) & 0x0f) << "PID " << pid;
+      }
+      continuity[pid] = p[3] & 0x0f;
+      if (pid == TransportStreamWriter::kVideoPid) video.push_back(p);
+      else table_pids.insert(pid);
+    }
+    if (m.picture.picture_type == 'I') {
+      EXPECT_TRUE(table_pids.count(0) && table_pids.count(TransportStreamWriter::kPmtPid)) << "PAT and PMT";
+      table_pids.erase(0x11);  // the SDT, at the start
+      EXPECT_EQ(table_pids.size(), 2u);
+      EXPECT_TRUE(ts[1] & 0x40 && ((ts[1] & 0x1f) << 8 | ts[2]) != TransportStreamWriter::kVideoPid) << "tables first";
+    } else {
+      EXPECT_TRUE(table_pids.empty());
+    }
+    ASSERT_FALSE(video.empty());
+    std::size_t payload_bytes = 0;
+    std::int64_t pes_length = -1, pcr = -1, pts = -1, dts = -1;
+    for (std::size_t i = 0; i < video.size(); ++i) {
+      const std::uint8_t* p = video[i];
+      const bool start = p[1] & 0x40;
+      EXPECT_EQ(start, i == 0) << "packet " << i;
+      const bool adaptation = p[3] & 0x20;
+      const int adaptation_bytes = adaptation ? 1 + p[4] : 0;
+      const std::uint8_t* payload = p + 4 + adaptation_bytes;
+      if (i == 0) {
+        ASSERT_TRUE(adaptation && p[4] >= 7 && (p[5] & 0x10)) << "a PCR in the first packet";
+        pcr = (static_cast<std::int64_t>(p[6]) << 25) | (p[7] << 17) | (p[8] << 9) | (p[9] << 1) | (p[10] >> 7);
+        ASSERT_TRUE(payload[0] == 0 && payload[1] == 0 && payload[2] == 1 && payload[3] == 0xe0);
+        pes_length = (payload[4] << 8) | payload[5];
+        pts = read_timestamp(payload + 9);
+        dts = (payload[7] & 0x40) ? read_timestamp(payload + 14) : pts;
+        payload_bytes += static_cast<std::size_t>(p + TransportStreamWriter::kPacketSize - payload) - 6;
+      } else {
+        EXPECT_TRUE(!adaptation || i + 1 == video.size()) << "stuffing only in the last packet, packet " << i;
+        payload_bytes += static_cast<std::size_t>(p + TransportStreamWriter::kPacketSize - payload);
+      }
+    }
+    EXPECT_EQ(pes_length, static_cast<std::int64_t>(payload_bytes)) << "the PES length ends the picture at its last byte";
+    EXPECT_EQ(dts - pcr, 9000) << "the clock runs 100 ms ahead of decoding";
+    if (first_pts < 0) first_pts = pts - 3000 * m.picture.pts;
+    EXPECT_EQ(pts, first_pts + 3000 * m.picture.pts) << "90 kHz at 30 fps";
   }
 }
 

@@ -9,6 +9,7 @@
 // within kFloor dB of FFmpeg's (their IDCTs differ, so P-pictures drift apart until the next
 // I-picture; a macroblock JSMpeg misreads costs far more). Prints the worst figure per GOP
 // position, JSMpeg against our reconstruction too, and the same with the page's corrections.
+// Fed message by message as the server sends it, JSMpeg must decode each picture at once.
 // Exits 77 (CTest: skipped) when web/node_modules is missing.
 import { execFileSync } from 'node:child_process';
 import { existsSync, readFileSync, mkdirSync } from 'node:fs';
@@ -46,6 +47,38 @@ function psnr(a, b) {
   let sum = 0;
   for (let i = 0; i < a.length; i++) { const d = a[i] - b[i]; sum += d * d; }
   return sum === 0 ? 100 : 10 * Math.log10((255 * 255 * a.length) / sum);
+}
+
+// The stream cut where r2m serve cuts it into WebSocket messages: each picture's PES (with the
+// tables before it, if any) on its own.
+function pictureMessages(stream) {
+  const messages = [];
+  let start = 0, previousWasVideo = false;
+  for (let at = 0; at < stream.length; at += 188) {
+    const video = (((stream[at + 1] & 0x1f) << 8) | stream[at + 2]) === 0x100, unitStart = (stream[at + 1] & 0x40) !== 0;
+    if (previousWasVideo && (!video || unitStart)) { messages.push(stream.subarray(start, at)); start = at; }
+    previousWasVideo = video;
+  }
+  messages.push(stream.subarray(start));
+  return messages;
+}
+
+// Pictures JSMpeg could not decode as soon as their message arrived (a demuxer that waits for
+// the next picture to end this one costs a frame of latency).
+function picturesDecodedLate(stream) {
+  const messages = pictureMessages(stream);
+  const demuxer = new JSMpeg.Demuxer.TS({});
+  const video = new JSMpeg.Decoder.MPEG1Video({ streaming: true, decodeFirstFrame: false, videoBufferSize: 16 << 20 });
+  let decoded = 0;
+  demuxer.connect(JSMpeg.Demuxer.TS.STREAM.VIDEO_1, video);
+  video.connect({ resize() {}, render() { decoded++; } });
+  const late = [];
+  messages.forEach((message, k) => {
+    demuxer.write(message.buffer.slice(message.byteOffset, message.byteOffset + message.byteLength));
+    for (let misses = 0; decoded <= k && misses < 4;) misses = video.decode() ? 0 : misses + 1;
+    if (decoded !== k + 1) late.push(k);
+  });
+  return { messages: messages.length, late };
 }
 
 function jsmpegDecode(stream) {
@@ -88,7 +121,7 @@ function measure(name, qscale, cbrBitrate = 0) {
     };
   }
   JSMpeg.BitBuffer.prototype.nextBytesAreStartCode = stock;
-  return { repeated, ...result };
+  return { repeated, live: picturesDecodedLate(stream), ...result };
 }
 
 const cases = [
@@ -108,6 +141,8 @@ for (const c of cases) {
               shown.map((p) => r.corrected.byPosition[p.k].ffmpeg.toFixed(1).padStart(6)).join(''));
   check(r.stock.decoded === frames, `stock JSMpeg decodes every picture (${c.label})`, `${r.stock.decoded} of ${frames}`);
   check(r.stock.worst >= kFloor, `stock JSMpeg matches FFmpeg (${c.label})`, `worst ${r.stock.worst.toFixed(1)} dB >= ${kFloor}`);
+  check(r.live.messages === frames && r.live.late.length === 0, `stock JSMpeg decodes each picture as its message arrives (${c.label})`,
+        `${r.live.messages} messages, late: [${r.live.late.join(', ')}]`);
   if (c.repeats) check(r.repeated > 0, 'the starved stream has repeated pictures', `${r.repeated}`);
 }
 if (failures) process.exit(1);
