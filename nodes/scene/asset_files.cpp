@@ -5,13 +5,7 @@
 #include <cstdlib>
 
 #include <fmt/format.h>
-// File-local stb_image, so no other library linking its own copy can clash with it.
-#define STB_IMAGE_STATIC
-#define STB_IMAGE_IMPLEMENTATION
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wunused-function"
 #include <stb_image.h>
-#pragma GCC diagnostic pop
 
 #include "nodes/scene/loader_internal.h"
 
