@@ -11,7 +11,7 @@
 
 #include "nodes/camera/eye_ray_tracing.h"
 #include "nodes/camera/gbuffer_motion.h"
-#include "nodes/camera/png_writer.h"
+#include "tests/linear_png.h"
 
 namespace r2m::camera {
 namespace {
@@ -28,7 +28,7 @@ void save_artefact(const std::string& name, int width, int height, const std::ve
   const char* folder = std::getenv("R2M_TEST_ARTEFACTS");
   if (!folder) return;
   fs::create_directories(folder);
-  write_png(fs::path(folder) / (name + ".png"), width, height, rgb);
+  testing::write_linear_png(fs::path(folder) / (name + ".png"), width, height, rgb);
 }
 
 struct Rendered {
@@ -132,7 +132,7 @@ TEST(EyeRays, AllTraceModesGiveIdenticalGBuffers) {
   };
   for (Mode mode : {Mode{TraceMode::packet, 16}, Mode{TraceMode::packet, 8}, Mode{TraceMode::packet, 4},
                     Mode{TraceMode::stream, 0}}) {
-    SCOPED_TRACE(testing::Message() << "mode " << static_cast<int>(mode.mode) << " width " << mode.width);
+    SCOPED_TRACE(::testing::Message() << "mode " << static_cast<int>(mode.mode) << " width " << mode.width);
     const Rendered other = renderer.frame(20, mode.mode, mode.width);
     const GBuffer& b = *other.gbuffer;
     EXPECT_TRUE(same(a.object_id, b.object_id));
@@ -221,7 +221,7 @@ TEST(Motion, WarpingReproducesTheMovingObjectCornellBox) {
   save_artefact("cornell_29", 128, 128, previous.image);
   save_artefact("cornell_30", 128, 128, current.image);
   for (const Rendered* reference : {&previous, &later}) {
-    SCOPED_TRACE(testing::Message() << "reference frame " << reference->gbuffer->frame);
+    SCOPED_TRACE(::testing::Message() << "reference frame " << reference->gbuffer->frame);
     const WarpScore score = warp_score(current, *reference, clock);
     std::printf("cornell frame 30 -> %d: warped %.1f dB, unwarped %.1f dB, %.1f%% valid\n", reference->gbuffer->frame,
                 score.warped_psnr, score.unwarped_psnr, 100.0 * score.valid_fraction);
@@ -259,7 +259,7 @@ lights: [{type: point, position: [0.5, 0.9, 0.5], intensity: 1}]
   save_artefact("walkthrough_20", 128, 128, previous.image);
   save_artefact("walkthrough_21", 128, 128, current.image);
   for (const Rendered* reference : {&previous, &earlier}) {
-    SCOPED_TRACE(testing::Message() << "reference frame " << reference->gbuffer->frame);
+    SCOPED_TRACE(::testing::Message() << "reference frame " << reference->gbuffer->frame);
     const WarpScore score = warp_score(current, *reference, clock);
     std::printf("walkthrough frame 21 -> %d: warped %.1f dB, unwarped %.1f dB, %.1f%% valid\n",
                 reference->gbuffer->frame, score.warped_psnr, score.unwarped_psnr, 100.0 * score.valid_fraction);
@@ -312,7 +312,7 @@ TEST(Motion, DeformingFigureWarpsAtLeastAsWellAsRigidObjects) {
   constexpr int kSize = 160;
   Renderer renderer(scene, kSize, kSize, clock);
   for (int frame : {12, 31, 50}) {
-    SCOPED_TRACE(testing::Message() << "frame " << frame);
+    SCOPED_TRACE(::testing::Message() << "frame " << frame);
     const Rendered previous = renderer.frame(frame - 1), current = renderer.frame(frame);
     save_artefact("walker_" + std::to_string(frame), kSize, kSize, current.image);
     const GBuffer& g = *current.gbuffer;
@@ -422,7 +422,7 @@ TEST(Motion, DeformingFigureVectorsLandOnTheSameSurfacePoint) {
 TEST(Motion, ExtremeSceneScalesStayExact) {
   const auto original = scene::load_scene(source_dir() / "scenes/cornell-box.yaml");
   for (float scale : {1e-3f, 1e4f}) {
-    SCOPED_TRACE(testing::Message() << "scale " << scale);
+    SCOPED_TRACE(::testing::Message() << "scale " << scale);
     auto scaled = std::make_shared<scene::Scene>(*original);
     for (scene::Object& object : scaled->objects) {
       for (glm::vec3& p : object.mesh.positions) p *= scale;
@@ -513,7 +513,7 @@ TEST(Motion, SampledRowsAreTheWholeFieldsRows) {
                                         static_cast<const MotionSource*>(nullptr)}) {
     const MotionField whole = motion.toward(30, occlusion);
     for (int step : {8, 3, 1}) {
-      SCOPED_TRACE(testing::Message() << "row step " << step << (occlusion ? ", occlusion tested" : ""));
+      SCOPED_TRACE(::testing::Message() << "row step " << step << (occlusion ? ", occlusion tested" : ""));
       motion.toward_rows(30, step, occlusion, rows);
       ASSERT_EQ(rows.row_step, step);
       ASSERT_EQ(rows.rows(), (70 + step - 1) / step);

@@ -1,21 +1,20 @@
-#include "nodes/camera/png_writer.h"
-
+#pragma once
+// Test artefacts for looking at: linear RGB written as an 8-bit sRGB PNG (clamped), through
+// Debian's libstb. Production images go through the framework's output files instead.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <filesystem>
+#include <vector>
 
-// File-local stb_image_write, so another library's copy cannot clash with this one.
-#define STB_IMAGE_WRITE_STATIC
-#define STB_IMAGE_WRITE_IMPLEMENTATION
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wunused-function"
-#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
+#include <glm/glm.hpp>
 #include <stb_image_write.h>
-#pragma GCC diagnostic pop
 
-namespace r2m::camera {
+namespace r2m::testing {
 
-bool write_png(const std::filesystem::path& path, int width, int height, const std::vector<glm::vec3>& linear_rgb) {
+// Rows top to bottom. Returns false if the file could not be written.
+inline bool write_linear_png(const std::filesystem::path& path, int width, int height,
+                             const std::vector<glm::vec3>& linear_rgb) {
   if (linear_rgb.size() != static_cast<std::size_t>(width) * static_cast<std::size_t>(height)) return false;
   std::vector<std::uint8_t> bytes(linear_rgb.size() * 3);
   auto encode = [](float c) {
@@ -31,4 +30,4 @@ bool write_png(const std::filesystem::path& path, int width, int height, const s
   return stbi_write_png(path.c_str(), width, height, 3, bytes.data(), width * 3) != 0;
 }
 
-}  // namespace r2m::camera
+}  // namespace r2m::testing
