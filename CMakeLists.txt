@@ -13,7 +13,7 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 option(R2M_NATIVE "Optimise for this machine's CPU (-march=native)" ON)
 set(R2M_SANITIZE "" CACHE STRING "Comma-separated sanitizers (address,undefined or thread)")
 
-# -Wno-psabi: 16-lane vectors (light::detail::Lanes16) cross only inline functions of one
+# -Wno-psabi: 16-lane vectors (light::PixelLanes) cross only inline functions of one
 # build, so GCC's note that their calling convention differs without AVX-512 does not apply.
 add_compile_options(-Wall -Wextra -Wpedantic -Wno-missing-field-initializers -Wno-psabi)
 if(R2M_NATIVE)
@@ -71,7 +71,8 @@ endfunction()
 add_subdirectory(graph)
 # Each stage folder owns one library (and its tests); stages are listed in dependency order.
 # Every stage is required: nodes/all_nodes.cpp registers the node types of all of them.
-set(r2m_stages scene accel camera light shade image codec codec/ffmpeg perceptual reproject sink debug)
+# masking is no stage but the graph-free library codec and perceptual share (docs/ARCHITECTURE.md).
+set(r2m_stages scene accel camera light shade image masking codec codec/ffmpeg perceptual reproject sink debug)
 foreach(stage ${r2m_stages})
   add_subdirectory(nodes/${stage})
 endforeach()

@@ -16,9 +16,9 @@
 #include <thread>
 #include <vector>
 
-#include "nodes/perceptual/adaptive_quantisation.h"
+#include "nodes/masking/adaptive_quantisation.h"
+#include "nodes/masking/threshold_model.h"
 #include "nodes/perceptual/threshold_maps.h"
-#include "nodes/perceptual/threshold_model.h"
 
 namespace {
 
@@ -50,12 +50,12 @@ std::vector<float> synthetic_luma(int width, int height) {
   return codes;
 }
 
-codec::LumaDct transform(const std::vector<float>& codes, int width, int height, int qscale) {
-  codec::LumaDct dct;
+masking::LumaDct transform(const std::vector<float>& codes, int width, int height, int qscale) {
+  masking::LumaDct dct;
   dct.width = width;
   dct.height = height;
   dct.quantiser_scale = qscale;
-  dct.intra_matrix = perceptual::mpeg2_default_intra_matrix;
+  dct.intra_matrix = masking::mpeg2_default_intra_matrix;
   dct.original.resize(codes.size());
   dct.dequantized.resize(codes.size());
   double basis[8][8];
@@ -119,16 +119,16 @@ int main(int argc, char** argv) {
 
   std::printf("%-24s %6s %20s %20s %11s %11s\n", "strategy", "qscale", "ms all thr (median/min)",
               "ms 1 thr (median/min)", "dY/Y sign+", "dY/Y sign0");
-  for (perceptual::Strategy strategy :
-       {perceptual::Strategy::motion_compensated, perceptual::Strategy::quantization_dependent}) {
-    perceptual::ThresholdParameters parameters;
+  for (masking::Strategy strategy :
+       {masking::Strategy::motion_compensated, masking::Strategy::quantization_dependent}) {
+    masking::ThresholdParameters parameters;
     parameters.strategy = strategy;
-    const perceptual::ThresholdModel model(parameters);
-    perceptual::ThresholdParameters signless = parameters;
-    signless.sign_of_zero = perceptual::SignOfZero::none;
-    const perceptual::ThresholdModel signless_model(signless);
+    const masking::ThresholdModel model(parameters);
+    masking::ThresholdParameters signless = parameters;
+    signless.sign_of_zero = masking::SignOfZero::none;
+    const masking::ThresholdModel signless_model(signless);
     for (int qscale : {2, 16, 48}) {
-      const codec::LumaDct dct = transform(codes, width, height, qscale);
+      const masking::LumaDct dct = transform(codes, width, height, qscale);
       signless_model.compute(dct, luminance, width, height, tolerance);
       const double signless_relative = perceptual::mean_relative_threshold(tolerance, luminance);
       const Timing all =
@@ -139,21 +139,21 @@ int main(int argc, char** argv) {
         single = milliseconds_per_call(iterations / 4 + 1, [&] { model.compute(dct, luminance, width, height, tolerance); });
       }
       std::printf("%-24s %6d %12.3f /%6.3f %12.3f /%6.3f %10.2f%% %10.2f%%\n",
-                  strategy == perceptual::Strategy::motion_compensated ? "motion_compensated" : "quantization_dependent",
+                  strategy == masking::Strategy::motion_compensated ? "motion_compensated" : "quantization_dependent",
                   qscale, all.median, all.fastest, single.median, single.fastest,
                   100.0 * perceptual::mean_relative_threshold(tolerance, luminance), 100.0 * signless_relative);
     }
   }
 
-  const codec::LumaDct dct = transform(codes, width, height, 16);
-  const perceptual::ThresholdModel model{perceptual::ThresholdParameters{}};
+  const masking::LumaDct dct = transform(codes, width, height, 16);
+  const masking::ThresholdModel model{masking::ThresholdParameters{}};
   model.compute(dct, luminance, width, height, tolerance);
   std::printf("\nother per-frame operations (qscale 16, fastest of %d):\n", iterations);
   std::printf("  temporal blend (Eq. 5)           %8.3f ms\n", milliseconds_per_call(iterations, [&] {
-                perceptual::temporal_blend(tolerance, previous, valid, 0.5f, threshold);
+                masking::temporal_blend(tolerance, previous, valid, 0.5f, threshold);
               }).fastest);
   std::printf("  intra_propagated carry (non-I)   %8.3f ms\n", milliseconds_per_call(iterations, [&] {
-                perceptual::carry_threshold(previous, valid, luminance, 0.02f, 1.5f, threshold);
+                masking::carry_threshold(previous, valid, luminance, 0.02f, 1.5f, threshold);
               }).fastest);
   std::printf("  mean relative threshold          %8.3f ms\n", milliseconds_per_call(iterations, [&] {
                 volatile double m = perceptual::mean_relative_threshold(tolerance, luminance);
@@ -165,8 +165,8 @@ int main(int argc, char** argv) {
               }).fastest);
   std::vector<float> multipliers;
   std::printf("  macroblock qscale multipliers    %8.3f ms\n", milliseconds_per_call(iterations, [&] {
-                multipliers = perceptual::macroblock_qscale_multipliers(dct, perceptual::ThresholdParameters{},
-                                                                        perceptual::AdaptiveQuantisation{});
+                multipliers = masking::macroblock_qscale_multipliers(dct, masking::ThresholdParameters{},
+                                                                        masking::AdaptiveQuantisation{});
               }).fastest);
   return 0;
 }

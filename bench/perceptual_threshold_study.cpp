@@ -18,8 +18,8 @@
 #include <string>
 #include <vector>
 
+#include "nodes/masking/threshold_model.h"
 #include "nodes/perceptual/threshold_maps.h"
-#include "nodes/perceptual/threshold_model.h"
 
 namespace {
 
@@ -47,12 +47,12 @@ Radiance read_pfm(const std::string& path) {
   return image;
 }
 
-codec::LumaDct transform(const std::vector<float>& codes, int width, int height, int qscale) {
-  codec::LumaDct dct;
+masking::LumaDct transform(const std::vector<float>& codes, int width, int height, int qscale) {
+  masking::LumaDct dct;
   dct.width = width;
   dct.height = height;
   dct.quantiser_scale = qscale;
-  dct.intra_matrix = perceptual::mpeg2_default_intra_matrix;
+  dct.intra_matrix = masking::mpeg2_default_intra_matrix;
   dct.original.resize(codes.size());
   dct.dequantized.resize(codes.size());
   double basis[8][8];
@@ -105,16 +105,16 @@ int main(int argc, char** argv) {
     for (float y : luminance) luminance_sum += y;
     std::vector<float> tolerance(codes.size());
     for (int qscale : {2, 4, 8, 16, 32, 48}) {
-      const codec::LumaDct dct = transform(codes, width, height, qscale);
+      const masking::LumaDct dct = transform(codes, width, height, qscale);
       std::printf("%6d", qscale);
-      for (perceptual::Strategy strategy :
-           {perceptual::Strategy::motion_compensated, perceptual::Strategy::quantization_dependent})
-        for (perceptual::SignOfZero zero : {perceptual::SignOfZero::positive, perceptual::SignOfZero::none}) {
-          perceptual::ThresholdParameters parameters;
+      for (masking::Strategy strategy :
+           {masking::Strategy::motion_compensated, masking::Strategy::quantization_dependent})
+        for (masking::SignOfZero zero : {masking::SignOfZero::positive, masking::SignOfZero::none}) {
+          masking::ThresholdParameters parameters;
           parameters.strategy = strategy;
           parameters.sign_of_zero = zero;
           parameters.tone = tone;
-          perceptual::ThresholdModel(parameters).compute(dct, luminance, width, height, tolerance);
+          masking::ThresholdModel(parameters).compute(dct, luminance, width, height, tolerance);
           double tolerance_sum = 0.0;
           for (float e : tolerance) tolerance_sum += e;
           std::printf(" %13.2f%% (%6.2f%%)", 100.0 * perceptual::mean_relative_threshold(tolerance, luminance),

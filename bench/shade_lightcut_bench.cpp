@@ -27,16 +27,16 @@
 #include "graph/harness.h"
 #include "nodes/accel/accel_update.h"
 #include "nodes/camera/eye_rays.h"
-#include "nodes/image/images.h"
+#include "nodes/image/image_payloads.h"
 #include "nodes/light/light_payloads.h"
 #include "nodes/light/photon_trace.h"
-#include "nodes/perceptual/threshold_map.h"
+#include "nodes/perceptual/perceptual_payloads.h"
 #include "nodes/shade/cached_indirect.h"
 #include "nodes/shade/direct_light.h"
 #include "nodes/shade/indirect_lighting.h"
-#include "nodes/shade/shading_outputs.h"
 #include "nodes/shade/lightcut_constant.h"
 #include "nodes/shade/shading_fixture.h"
+#include "nodes/shade/shading_outputs.h"
 
 namespace {
 

@@ -11,7 +11,7 @@
 
 #include "graph/executor.h"
 #include "nodes/all_nodes.h"
-#include "nodes/perceptual/threshold_map.h"
+#include "nodes/perceptual/perceptual_payloads.h"
 #include "nodes/scene/scene_source.h"
 
 namespace r2m::serve {

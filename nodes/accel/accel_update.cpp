@@ -19,7 +19,7 @@
 #include "nodes/accel/accel_update.h"
 
 #include "graph/node.h"
-#include "nodes/scene/scene_source.h"
+#include "nodes/scene/scene_payloads.h"
 
 namespace r2m::accel {
 namespace {

@@ -32,10 +32,10 @@
 #include <cmath>
 
 #include "graph/node.h"
-#include "nodes/accel/accel_update.h"
+#include "nodes/accel/accel_payloads.h"
 #include "nodes/camera/eye_ray_tracing.h"
 #include "nodes/camera/gbuffer_motion.h"
-#include "nodes/scene/scene_source.h"
+#include "nodes/scene/scene_payloads.h"
 
 namespace r2m::camera {
 namespace {

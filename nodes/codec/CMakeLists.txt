@@ -1,4 +1,4 @@
-# r2m_codec: render2mpeg's own MPEG-2 / MPEG-1 video encoder (issue 5).
+# r2m_codec: render2mpeg's own MPEG-2 / MPEG-1 video encoder, steered by the renderer's motion.
 add_library(r2m_codec STATIC
   vlc_tables.cpp
   dct.cpp
@@ -8,9 +8,8 @@ add_library(r2m_codec STATIC
   mpeg_encoder.cpp
   mpeg_encode.cpp)
 target_link_libraries(r2m_codec PUBLIC r2m_deps r2m_graph)
-# mpeg_encode's adaptive quantisation asks the masking model (r2m_perceptual reads only the
-# header dct_data.h of this folder, so the link runs one way).
-target_link_libraries(r2m_codec PRIVATE r2m_perceptual)
+# mpeg_encode's adaptive quantisation asks the masking model, which the perceptual stage shares.
+target_link_libraries(r2m_codec PUBLIC r2m_masking)
 
 r2m_test(r2m_codec_vlc_tables_test SOURCES vlc_tables_test.cpp LIBS r2m_codec)
 r2m_test(r2m_codec_bit_writer_test SOURCES bit_writer_test.cpp LIBS r2m_codec)

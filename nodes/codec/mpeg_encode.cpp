@@ -29,7 +29,7 @@
 // | adaptive.max        | real    | 2       | 1..20          | largest multiplier of the picture's qscale            |
 // | adaptive.gamma      | real    | 2       | 1..3           | display gamma of the luminance masking (Eq. 1)        |
 //
-// Adaptive quantisation (issue 6 item 5; nodes/perceptual/adaptive_quantisation.h): each
+// Adaptive quantisation (an option the paper leaves open; nodes/masking/adaptive_quantisation.h): each
 // macroblock's qscale is the picture's times f^strength / G, f the masking factor of its least
 // masked luma block and G making the geometric mean of the multipliers 1, so coarser where
 // masking hides more error and finer where it hides less, at about the same bitrate. The
@@ -64,12 +64,11 @@
 #include <cmath>
 
 #include "graph/node.h"
-#include "nodes/camera/eye_rays.h"
-#include "nodes/codec/ffmpeg/coded_pictures_payload.h"
+#include "nodes/camera/camera_payloads.h"
+#include "nodes/codec/codec_payloads.h"
 #include "nodes/codec/mpeg_encoder.h"
-#include "nodes/image/images.h"
-#include "nodes/perceptual/adaptive_quantisation.h"
-#include "nodes/perceptual/luma_dct_payload.h"
+#include "nodes/image/image_payloads.h"
+#include "nodes/masking/adaptive_quantisation.h"
 
 namespace r2m::codec {
 namespace {
@@ -136,13 +135,13 @@ EncoderSettings settings_from(const graph::NodeSetup& setup) {
   settings.publish_luma_dct =
       setup.output_connected("luma_dct") || settings.publish_dequantised || p.boolean("adaptive_quantisation");
   if (p.boolean("adaptive_quantisation")) {
-    perceptual::ThresholdParameters masking;
-    masking.display_gamma = static_cast<float>(p.real("adaptive.gamma"));
-    const perceptual::AdaptiveQuantisation adaptive{.strength = static_cast<float>(p.real("adaptive.strength")),
-                                                    .minimum_multiplier = static_cast<float>(p.real("adaptive.min")),
-                                                    .maximum_multiplier = static_cast<float>(p.real("adaptive.max"))};
-    settings.macroblock_multipliers = [masking, adaptive](const LumaDct& dct) {
-      return perceptual::macroblock_qscale_multipliers(dct, masking, adaptive);
+    masking::ThresholdParameters model;
+    model.display_gamma = static_cast<float>(p.real("adaptive.gamma"));
+    const masking::AdaptiveQuantisation adaptive{.strength = static_cast<float>(p.real("adaptive.strength")),
+                                                 .minimum_multiplier = static_cast<float>(p.real("adaptive.min")),
+                                                 .maximum_multiplier = static_cast<float>(p.real("adaptive.max"))};
+    settings.macroblock_multipliers = [model, adaptive](const LumaDct& dct) {
+      return masking::macroblock_qscale_multipliers(dct, model, adaptive);
     };
   }
   return settings;

@@ -5,11 +5,10 @@
 #include <algorithm>
 
 #include "graph/harness.h"
-#include "nodes/camera/eye_rays.h"
-#include "nodes/codec/ffmpeg/coded_pictures_payload.h"
+#include "nodes/camera/camera_payloads.h"
+#include "nodes/codec/codec_payloads.h"
 #include "nodes/codec/synthetic_sequence.h"
-#include "nodes/image/images.h"
-#include "nodes/perceptual/luma_dct_payload.h"
+#include "nodes/image/image_payloads.h"
 
 namespace r2m::codec {
 namespace {
@@ -49,7 +48,7 @@ TEST(MpegEncodeNode, CodesEveryFrameOncePublishesDctAtOnceAndFlushesOnTheLastFra
     harness.set_input<image::DisplayFrame>("frame", display);
     harness.set_input<camera::MotionSource>("motion", sequence.motion(frame));
     harness.run(frame);
-    const auto dct = harness.output<LumaDct>("luma_dct");
+    const auto dct = harness.output<masking::LumaDct>("luma_dct");
     ASSERT_TRUE(dct);
     EXPECT_EQ(dct->frame, frame);
     EXPECT_EQ(dct->quantiser_scale, 10);
@@ -99,22 +98,22 @@ TEST(MpegEncodeNode, TransformsTheLumaOnlyWhenItsDctIsConsumed) {
       harness->set_input<camera::MotionSource>("motion", sequence.motion(frame));
       harness->run(frame);
     }
-    const auto both = consumed.output<LumaDct>("luma_dct");
+    const auto both = consumed.output<masking::LumaDct>("luma_dct");
     ASSERT_TRUE(both);
-    EXPECT_EQ(consumed.output<LumaDct>("luma_dct_quantised"), both);  // one payload on both ports
+    EXPECT_EQ(consumed.output<masking::LumaDct>("luma_dct_quantised"), both);  // one payload on both ports
     EXPECT_EQ(both->dequantized.size(), both->original.size());
     // c~ only for a consumer of luma_dct_quantised; c is the same either way.
-    const auto original = original_only.output<LumaDct>("luma_dct");
+    const auto original = original_only.output<masking::LumaDct>("luma_dct");
     ASSERT_TRUE(original);
     EXPECT_TRUE(original->dequantized.empty());
     EXPECT_EQ(original->original, both->original);
-    const auto quantised = quantised_only.output<LumaDct>("luma_dct_quantised");
+    const auto quantised = quantised_only.output<masking::LumaDct>("luma_dct_quantised");
     ASSERT_TRUE(quantised);
     EXPECT_EQ(quantised->original, both->original);
     EXPECT_EQ(quantised->dequantized, both->dequantized);
-    EXPECT_FALSE(unconsumed.output<LumaDct>("luma_dct"));
-    EXPECT_FALSE(unconsumed.output<LumaDct>("luma_dct_quantised"));
-    const auto adapted = adaptive.output<LumaDct>("luma_dct");  // its quantiser reads c, not c~
+    EXPECT_FALSE(unconsumed.output<masking::LumaDct>("luma_dct"));
+    EXPECT_FALSE(unconsumed.output<masking::LumaDct>("luma_dct_quantised"));
+    const auto adapted = adaptive.output<masking::LumaDct>("luma_dct");  // its quantiser reads c, not c~
     ASSERT_TRUE(adapted);
     EXPECT_TRUE(adapted->dequantized.empty());
     const auto with = consumed.output<CodedPictures>("stream");

@@ -21,11 +21,14 @@
 
 #include "nodes/camera/motion_field.h"
 #include "nodes/codec/coded_picture.h"
-#include "nodes/codec/dct_data.h"
 #include "nodes/codec/quantiser.h"
 #include "nodes/image/yuv_frame.h"
+#include "nodes/masking/luma_dct.h"
 
 namespace r2m::codec {
+
+// The encoder fills the masking model's view of a frame's DCT as it codes the frame.
+using masking::LumaDct;
 
 enum class RateControlMode { constant_qscale, constant_bitrate };
 

@@ -26,7 +26,7 @@
 #include <fmt/format.h>
 
 #include "graph/node.h"
-#include "nodes/image/images.h"
+#include "nodes/image/image_payloads.h"
 
 namespace r2m::debug {
 namespace {

@@ -5,7 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "graph/harness.h"
-#include "nodes/image/images.h"
+#include "nodes/image/image_payloads.h"
 
 namespace r2m::debug {
 namespace {

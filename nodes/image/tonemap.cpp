@@ -26,7 +26,7 @@
 #include <oneapi/tbb/parallel_for.h>
 
 #include "graph/node.h"
-#include "nodes/image/images.h"
+#include "nodes/image/image_payloads.h"
 
 namespace r2m::image {
 namespace {

@@ -153,7 +153,7 @@ LightTree LightTree::from_topology(std::span<const Vpl> lights, const Topology& 
 void LightTree::derive_walk_layout() {
   const auto set_lane = [&](NodeChildren& record, int lane, std::uint32_t index) {
     const LightTreeNode& node = nodes_[index];
-    const detail::Frame cone(node.cone_axis);
+    const Frame cone(node.cone_axis);
     for (int axis = 0; axis < 3; ++axis) {
       record.lower[axis][lane] = node.lower[axis];
       record.upper[axis][lane] = node.upper[axis];
@@ -163,7 +163,7 @@ void LightTree::derive_walk_layout() {
       record.cone_axis[axis][lane] = cone.axis[axis];
     }
     record.cone_cos_half_angle[lane] = node.cone_cos_half_angle;
-    record.cone_sin_half_angle[lane] = detail::sine_of(node.cone_cos_half_angle);
+    record.cone_sin_half_angle[lane] = sine_of(node.cone_cos_half_angle);
     record.node[lane] = index;
   };
   children_.assign(nodes_.empty() ? 0 : nodes_.size() - light_count_ + 1, NodeChildren{});

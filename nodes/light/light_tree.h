@@ -42,8 +42,6 @@ struct EmitterGeometry {
   glm::vec3 normal{0.0f, 0.0f, 1.0f};
 };
 
-namespace detail {
-
 // Orthonormal basis with `axis` as its third vector (Duff et al. 2017, branch free).
 struct Frame {
   glm::vec3 tangent{1.0f, 0.0f, 0.0f}, bitangent{0.0f, 1.0f, 0.0f}, axis{0.0f, 0.0f, 1.0f};
@@ -56,8 +54,6 @@ struct Frame {
     bitangent = {b, sign + unit_axis.y * unit_axis.y * a, -unit_axis.y};
   }
 };
-
-}  // namespace detail
 
 // Everything refining an internal node reads, in four adjacent cache lines: both children's
 // bound data (box, intensity, normal cone with its frame precomputed) as pairs, lane c for

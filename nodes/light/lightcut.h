@@ -167,10 +167,6 @@ inline bool cut_is_good_enough(StoppingRule rule, double bound_squares, float wo
                                          : worst_bound <= threshold;
 }
 
-inline float clamp_distance_squared(float min_distance) {
-  return std::max(min_distance * min_distance, std::numeric_limits<float>::min());
-}
-
 // The refinement loop both lightcuts share: starting from the root, refine the cluster with
 // the largest bound until `threshold()` (the current ΔY) is met under options.stopping or the
 // cut holds options.max_cut clusters. Leaves (exact, never refined) go to `leaf(node)`; each
@@ -236,13 +232,13 @@ LightcutResult evaluate_lightcut(const LightTree& tree, const ShadingPoint& poin
                                  float luminance_outside_tree = 0.0f) {
   LightcutResult result;
   if (tree.empty()) return result;
-  const float min_distance_squared = detail::clamp_distance_squared(options.min_distance);
+  const float min_distance_squared = clamp_distance_squared(options.min_distance);
   const glm::vec3 albedo_over_pi = point.albedo * std::numbers::inv_pi_v<float>;
   const glm::dvec3 weighted_albedo_double(albedo_over_pi * kLuminanceWeights);
   const bool relative = !(absolute_threshold >= 0.0f);
 
   const auto shadowed_geometry = [&](const EmitterGeometry& emitter) {
-    float geometry = detail::unshadowed_geometry(point.position, point.normal, emitter, min_distance_squared);
+    float geometry = unshadowed_geometry(point.position, point.normal, emitter, min_distance_squared);
     if (geometry > 0.0f) {
       ++result.shadow_rays;
       if (!visible(point.position, emitter.position)) geometry = 0.0f;
@@ -298,12 +294,12 @@ template <class Visibility>
 LightcutResult evaluate_brute_force(const LightTree& tree, const ShadingPoint& point,
                                     float min_distance, Visibility&& visible) {
   LightcutResult result;
-  const float min_distance_squared = detail::clamp_distance_squared(min_distance);
+  const float min_distance_squared = clamp_distance_squared(min_distance);
   glm::dvec3 total(0.0);
   for (std::uint32_t light = 0; light < tree.light_count(); ++light) {
     const EmitterGeometry& emitter = tree.emitter(light);
     const float geometry =
-        detail::unshadowed_geometry(point.position, point.normal, emitter, min_distance_squared);
+        unshadowed_geometry(point.position, point.normal, emitter, min_distance_squared);
     if (!(geometry > 0.0f)) continue;
     ++result.shadow_rays;
     if (!visible(point.position, emitter.position)) continue;
@@ -321,7 +317,7 @@ template <class Visibility>
 LightcutResult evaluate_vpls(std::span<const Vpl> lights, const ShadingPoint& point,
                              float min_distance, Visibility&& visible) {
   LightcutResult result;
-  const float min_distance_squared = detail::clamp_distance_squared(min_distance);
+  const float min_distance_squared = clamp_distance_squared(min_distance);
   glm::dvec3 total(0.0);
   for (const Vpl& light : lights) {
     const float normal_length_squared = glm::dot(light.normal, light.normal);
@@ -331,7 +327,7 @@ LightcutResult evaluate_vpls(std::span<const Vpl> lights, const ShadingPoint& po
                                   oriented ? EmitterKind::oriented_cosine : EmitterKind::omni,
                                   oriented ? glm::normalize(light.normal) : glm::vec3(0, 0, 1)};
     const float geometry =
-        detail::unshadowed_geometry(point.position, point.normal, emitter, min_distance_squared);
+        unshadowed_geometry(point.position, point.normal, emitter, min_distance_squared);
     if (!(geometry > 0.0f)) continue;
     ++result.shadow_rays;
     if (!visible(point.position, emitter.position)) continue;

@@ -14,7 +14,13 @@
 #include "nodes/light/light_tree.h"
 #include "nodes/light/vpl.h"
 
-namespace r2m::light::detail {
+namespace r2m::light {
+
+// The squared distance below which geometry terms are clamped (never 0, so no division by it).
+inline float clamp_distance_squared(float min_distance) {
+  return std::max(min_distance * min_distance, std::numeric_limits<float>::min());
+}
+
 
 // cos θ_x · G for one emitter, without visibility; 0 when the light is behind either surface.
 inline float unshadowed_geometry(const glm::vec3& position, const glm::vec3& normal,
@@ -309,4 +315,4 @@ inline void children_error_bounds(const NodeChildren& record, const BoundPoint& 
   bounds[1] = lanes[1];
 }
 
-}  // namespace r2m::light::detail
+}  // namespace r2m::light

@@ -54,23 +54,23 @@ TEST(LightcutBounds, EveryClusterBoundDominatesItsLightsAndItsEstimate) {
                         glm::vec3(0.5f)});
     }
     for (const ShadingPoint& point : points) {
-      const detail::Frame frame(point.normal);
+      const Frame frame(point.normal);
       const glm::vec3 weighted_albedo = point.albedo / 3.14159265f * kLuminanceWeights;
       std::vector<double> exact(tree.node_count());
       for (std::uint32_t i = 0; i < tree.node_count(); ++i) {
         const LightTreeNode& node = tree.node(i);
         if (tree.is_leaf(i)) {
           exact[i] = glm::dot(weighted_albedo, node.intensity) *
-                     detail::unshadowed_geometry(point.position, point.normal, tree.emitter(i),
+                     unshadowed_geometry(point.position, point.normal, tree.emitter(i),
                                                  min_distance_squared);
           continue;
         }
         exact[i] = exact[node.first_child] + exact[node.second_child];
         const float bound =
-            detail::error_bound(node, point.position, frame, weighted_albedo, min_distance_squared);
+            error_bound(node, point.position, frame, weighted_albedo, min_distance_squared);
         const double estimate =
             glm::dot(weighted_albedo, node.intensity) *
-            detail::unshadowed_geometry(point.position, point.normal,
+            unshadowed_geometry(point.position, point.normal,
                                         tree.emitter(node.representative), min_distance_squared);
         EXPECT_GE(bound * (1.0 + 1e-4) + 1e-12, exact[i]) << "node " << i;
         EXPECT_GE(bound * (1.0 + 1e-4) + 1e-12, estimate) << "node " << i;
@@ -95,15 +95,15 @@ TEST(LightcutBounds, WalkRecordsGiveTheNodesBoundsBitForBit) {
       ASSERT_GT(tree.update_intensities(dimmer), 0u) << "the records must follow swaps";
     }
     for (const ShadingPoint& point : synthetic::wall_points(30, 1.0f, 34)) {
-      const detail::Frame frame(point.normal);
+      const Frame frame(point.normal);
       const glm::vec3 weighted_albedo = point.albedo * std::numbers::inv_pi_v<float> * kLuminanceWeights;
       const auto bound_of_node = [&](std::uint32_t index) {
-        return detail::error_bound(tree.node(index), point.position, frame, weighted_albedo, 1e-4f);
+        return error_bound(tree.node(index), point.position, frame, weighted_albedo, 1e-4f);
       };
-      const detail::BoundPoint at{point.position, frame, weighted_albedo, 1e-4f};
+      const BoundPoint at{point.position, frame, weighted_albedo, 1e-4f};
       const auto same_bits = [](float a, float b) { return std::bit_cast<std::uint32_t>(a) == std::bit_cast<std::uint32_t>(b); };
       float bounds[2];
-      detail::children_error_bounds(tree.root_record(), at, bounds);
+      children_error_bounds(tree.root_record(), at, bounds);
       EXPECT_EQ(tree.root_record().node[0], tree.root());
       EXPECT_TRUE(same_bits(bounds[0], bound_of_node(tree.root()))) << bounds[0] << " " << bound_of_node(tree.root());
       for (std::uint32_t i = tree.light_count(); i < tree.node_count(); ++i) {
@@ -116,7 +116,7 @@ TEST(LightcutBounds, WalkRecordsGiveTheNodesBoundsBitForBit) {
         EXPECT_EQ(children.second_emitter.position, second.position);
         EXPECT_EQ(children.second_emitter.normal, second.normal);
         EXPECT_EQ(children.second_emitter.kind, second.kind);
-        detail::children_error_bounds(children, at, bounds);
+        children_error_bounds(children, at, bounds);
         for (int c = 0; c < 2; ++c) {
           EXPECT_EQ(children.child_intensity(c), tree.node(children.node[c]).intensity);
           EXPECT_TRUE(same_bits(bounds[c], bound_of_node(children.node[c])))
@@ -270,7 +270,7 @@ TEST(Lightcut, SelectCutPicksTheSequentialCut) {
   const std::vector<ShadingPoint> points = synthetic::wall_points(60, 1.0f, 26);
   const synthetic::SphereOccluder sphere{glm::vec3(0.5f), 0.2f};
   const float min_distance = 0.01f * tree.diagonal();
-  const float min_distance_squared = detail::clamp_distance_squared(min_distance);
+  const float min_distance_squared = clamp_distance_squared(min_distance);
   LightcutScratch sequential_scratch, selected;
   for (StoppingRule stopping : {StoppingRule::worst_cluster, StoppingRule::cut_error}) {
     const LightcutOptions options{.min_distance = min_distance, .max_cut = 400, .stopping = stopping};
@@ -285,7 +285,7 @@ TEST(Lightcut, SelectCutPicksTheSequentialCut) {
         glm::dvec3 total(0.0);
         for (std::uint32_t node : selected.cut) {
           const EmitterGeometry& emitter = tree.emitter(tree.node(node).representative);
-          float g = detail::unshadowed_geometry(point.position, point.normal, emitter, min_distance_squared);
+          float g = unshadowed_geometry(point.position, point.normal, emitter, min_distance_squared);
           if (g > 0.0f && !sphere(point.position, emitter.position)) g = 0.0f;
           total += static_cast<double>(g) * glm::dvec3(tree.node(node).intensity);
         }

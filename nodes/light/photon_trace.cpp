@@ -88,7 +88,7 @@
 #include <optional>
 
 #include "graph/node.h"
-#include "nodes/accel/accel_update.h"
+#include "nodes/accel/accel_payloads.h"
 #include "nodes/light/light_payloads.h"
 #include "nodes/light/photon_tracing.h"
 

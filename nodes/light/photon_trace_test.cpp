@@ -10,7 +10,7 @@
 #include <oneapi/tbb/task_arena.h>
 
 #include "graph/harness.h"
-#include "nodes/accel/accel_update.h"
+#include "nodes/accel/accel_payloads.h"
 #include "nodes/light/light_payloads.h"
 #include "nodes/light/photon_tracing.h"
 

@@ -1,17 +1,12 @@
 add_library(r2m_perceptual STATIC
-  threshold_model.cpp
   threshold_maps.cpp
-  adaptive_quantisation.cpp
   dct_threshold.cpp
 )
-target_link_libraries(r2m_perceptual PUBLIC r2m_graph)
+target_link_libraries(r2m_perceptual PUBLIC r2m_graph r2m_masking)
 # The per-coefficient and per-pixel loops only vectorise when GCC may assume that floating-point
 # exceptions are not observed (selects before conversions, rounding); nothing here reads the
 # exception flags, and results of finite arithmetic are unchanged.
 target_compile_options(r2m_perceptual PRIVATE -fno-trapping-math)
 
-r2m_test(perceptual_fast_math_test SOURCES fast_math_test.cpp LIBS r2m_perceptual)
-r2m_test(perceptual_threshold_model_test SOURCES threshold_model_test.cpp LIBS r2m_perceptual)
 r2m_test(perceptual_threshold_maps_test SOURCES threshold_maps_test.cpp LIBS r2m_perceptual)
-r2m_test(perceptual_adaptive_quantisation_test SOURCES adaptive_quantisation_test.cpp LIBS r2m_perceptual)
 r2m_test(perceptual_dct_threshold_test SOURCES dct_threshold_test.cpp LIBS r2m_perceptual)

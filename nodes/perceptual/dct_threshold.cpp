@@ -5,15 +5,15 @@
 // frame's qscale (Eq. 3), inverse DCT and inverse tone mapping, the tolerable error with its
 // 2 % floor (Eq. 4), and the temporal blend with the previous map (Eq. 5). The readings this
 // makes where the paper leaves room (units, DC, which luminance Eq. 4 compares) are spelled out
-// in nodes/perceptual/threshold_model.h. qscale is the one the encoder coded the frame with
+// in nodes/masking/threshold_model.h. qscale is the one the encoder coded the frame with
 // (LumaDct::quantiser_scale), so a rate controller's choice feeds the model as it is.
 //
 // The strategies differ in what masks (paper §5.3): `motion_compensated` masks with the
 // original coefficients c and expects `previous` to be reproject.map, the previous map carried
 // along the exact motion; `quantization_dependent` masks with the dequantised c~ (blocking
 // artefacts mask too) and takes no reprojection: wire this node's own map back into
-// `previous` with `delay: 1`, which blends pixel by pixel in place. `intra_propagated` (issue 6
-// item 6, the paper's future work) runs Eq. 1-4 only on I-pictures (masking from c, blended
+// `previous` with `delay: 1`, which blends pixel by pixel in place. `intra_propagated` (the
+// paper's future work) runs Eq. 1-4 only on I-pictures (masking from c, blended
 // with the carried map like motion_compensated); on P- and B-pictures it only carries: the
 // map is `previous` (reproject.map: the last map along the exact motion), with the 2 % floor
 // where the carry found no correspondence (threshold_model.h, carry_threshold). The map made
@@ -69,11 +69,11 @@
 #include <stdexcept>
 
 #include "graph/node.h"
-#include "nodes/image/images.h"
-#include "nodes/perceptual/luma_dct_payload.h"
-#include "nodes/perceptual/threshold_map.h"
+#include "nodes/codec/codec_payloads.h"
+#include "nodes/image/image_payloads.h"
+#include "nodes/masking/threshold_model.h"
+#include "nodes/perceptual/perceptual_payloads.h"
 #include "nodes/perceptual/threshold_maps.h"
-#include "nodes/perceptual/threshold_model.h"
 
 namespace r2m::perceptual {
 namespace {
@@ -92,19 +92,22 @@ class DctThreshold : public graph::Node {
     dct_port_ = dct_port_of(strategy);
     // intra_propagated masks its I-pictures exactly as motion_compensated does.
     parameters_.strategy =
-        strategy == "quantization_dependent" ? Strategy::quantization_dependent : Strategy::motion_compensated;
+        strategy == "quantization_dependent" ? masking::Strategy::quantization_dependent
+                                             : masking::Strategy::motion_compensated;
     relaxation_ = static_cast<float>(p.real("relaxation"));
     parameters_.display_gamma = static_cast<float>(p.real("gamma"));
     parameters_.relative_floor = static_cast<float>(p.real("floor"));
-    parameters_.dc = p.string("dc") == "as_ac" ? DcQuantisation::as_ac : DcQuantisation::intra_dc_step;
-    parameters_.sign_of_zero = p.string("zero_sign") == "none" ? SignOfZero::none : SignOfZero::positive;
+    parameters_.dc =
+        p.string("dc") == "as_ac" ? masking::DcQuantisation::as_ac : masking::DcQuantisation::intra_dc_step;
+    parameters_.sign_of_zero =
+        p.string("zero_sign") == "none" ? masking::SignOfZero::none : masking::SignOfZero::positive;
     blend_ = static_cast<float>(p.real("blend"));
     map_range_ = ColourRange{static_cast<float>(p.real("map_low")), static_cast<float>(p.real("map_high")), true};
   }
 
   void process(graph::Context& context) override {
     const auto display = context.input<image::DisplayFrame>("frame");
-    const auto dct = context.input<codec::LumaDct>(dct_port_);
+    const auto dct = context.input<masking::LumaDct>(dct_port_);
     if (!dct) throw graph::NodeError(fmt::format("no luma DCT on input {} this frame", dct_port_));
     const auto previous = context.input<ThresholdMap>("previous");
     const int width = display->yuv.width;
@@ -142,16 +145,16 @@ class DctThreshold : public graph::Node {
         model_for(display->tone_curve)
             .compute(*dct, display->luminance, width, height, tolerance, dct->macroblock_quantiser_scale);
         if (previous)
-          temporal_blend(tolerance, previous_threshold, previous->valid, blend_, map->threshold);
+          masking::temporal_blend(tolerance, previous_threshold, previous->valid, blend_, map->threshold);
         else
           map->threshold = tolerance;
       } else {
-        carry_threshold(previous_threshold, previous->valid, display->luminance, parameters_.relative_floor, 1.0f,
-                        map->threshold);
+        masking::carry_threshold(previous_threshold, previous->valid, display->luminance, parameters_.relative_floor,
+                                 1.0f, map->threshold);
       }
       if (intra_propagated_ && next_is_b_picture(*dct) && relaxation_ != 1.0f)
-        carry_threshold(map->threshold, {}, display->luminance, parameters_.relative_floor, relaxation_,
-                        map->threshold);
+        masking::carry_threshold(map->threshold, {}, display->luminance, parameters_.relative_floor, relaxation_,
+                                 map->threshold);
     } catch (const std::invalid_argument& error) {
       throw graph::NodeError(error.what());
     }
@@ -173,9 +176,9 @@ class DctThreshold : public graph::Node {
  private:
   // The tone curve travels with every frame; the model (its inverse tone table) is rebuilt
   // only when the curve changes, which with the fixed-exposure tonemap is never.
-  const ThresholdModel& model_for(const image::ToneCurve& curve) {
+  const masking::ThresholdModel& model_for(const image::ToneCurve& curve) {
     if (!model_ || model_curve_.exposure != curve.exposure || model_curve_.gamma != curve.gamma) {
-      ThresholdParameters parameters = parameters_;
+      masking::ThresholdParameters parameters = parameters_;
       parameters.tone = curve;
       model_.emplace(parameters);
       model_curve_ = curve;
@@ -184,19 +187,19 @@ class DctThreshold : public graph::Node {
   }
 
   // The GOP pattern's type for the frame after `dct`'s (the frame this node's map steers).
-  static bool next_is_b_picture(const codec::LumaDct& dct) {
+  static bool next_is_b_picture(const masking::LumaDct& dct) {
     const int next = dct.gop_position + 1;
     if (dct.gop_size <= 1 || next >= dct.gop_size) return false;
     return dct.anchor_distance > 1 && next % dct.anchor_distance != 0;
   }
 
-  ThresholdParameters parameters_;
+  masking::ThresholdParameters parameters_;
   const char* dct_port_ = "dct";
   bool intra_propagated_ = false;
   float relaxation_ = 1.5f;
   float blend_ = 0.5f;
   ColourRange map_range_;
-  std::optional<ThresholdModel> model_;
+  std::optional<masking::ThresholdModel> model_;
   image::ToneCurve model_curve_;
 };
 
@@ -221,10 +224,10 @@ const graph::NodeDescriptor& dct_threshold_descriptor() {
       .type_name = "dct_threshold",
       .doc = "perceptual error thresholds from the encoder's DCT (luminance and contrast masking, Eq. 1-5)",
       .inputs = {graph::port<image::DisplayFrame>("frame", "the displayed frame: renderer luminance and tone curve"),
-                 graph::optional_port<codec::LumaDct>(
+                 graph::optional_port<masking::LumaDct>(
                      "dct", "the encoder's luma DCT c of the same frame, with its qscale (all strategies but "
                             "quantization_dependent)"),
-                 graph::optional_port<codec::LumaDct>(
+                 graph::optional_port<masking::LumaDct>(
                      "quantised_dct", "the encoder's luma DCT c and c~ of the same frame, with its qscale "
                                       "(quantization_dependent)"),
                  graph::delayed_port<ThresholdMap>(

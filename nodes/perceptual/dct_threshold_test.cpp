@@ -8,11 +8,11 @@
 
 #include "graph/harness.h"
 #include "graph/output_files.h"
-#include "nodes/image/images.h"
-#include "nodes/perceptual/luma_dct_payload.h"
-#include "nodes/perceptual/threshold_map.h"
+#include "nodes/codec/codec_payloads.h"
+#include "nodes/image/image_payloads.h"
+#include "nodes/masking/threshold_model.h"
+#include "nodes/perceptual/perceptual_payloads.h"
 #include "nodes/perceptual/threshold_maps.h"
-#include "nodes/perceptual/threshold_model.h"
 
 namespace r2m::perceptual {
 namespace {
@@ -20,7 +20,7 @@ namespace {
 // A textured display frame and the DCT an encoder would publish for it at `qscale`.
 struct Inputs {
   std::shared_ptr<image::DisplayFrame> display;
-  std::shared_ptr<codec::LumaDct> dct;
+  std::shared_ptr<masking::LumaDct> dct;
 };
 
 Inputs make_inputs(int frame, int width, int height, int qscale, int seed) {
@@ -36,13 +36,13 @@ Inputs make_inputs(int frame, int width, int height, int qscale, int seed) {
       in.display->yuv.y[p] = static_cast<std::uint8_t>(std::min(code, 235));
       in.display->luminance[p] = in.display->tone_curve.luma_code_to_linear(in.display->yuv.y[p]);
     }
-  in.dct = std::make_shared<codec::LumaDct>();
-  codec::LumaDct& d = *in.dct;
+  in.dct = std::make_shared<masking::LumaDct>();
+  masking::LumaDct& d = *in.dct;
   d.width = width;
   d.height = height;
   d.frame = frame;
   d.quantiser_scale = qscale;
-  d.intra_matrix = mpeg2_default_intra_matrix;
+  d.intra_matrix = masking::mpeg2_default_intra_matrix;
   d.original.resize(static_cast<std::size_t>(width) * height);
   d.dequantized.resize(d.original.size());
   const auto basis = [](int k, int n) {
@@ -63,12 +63,13 @@ Inputs make_inputs(int frame, int width, int height, int qscale, int seed) {
   return in;
 }
 
-std::vector<float> tolerance_of(const Inputs& in, Strategy strategy) {
-  ThresholdParameters parameters;
+std::vector<float> tolerance_of(const Inputs& in, masking::Strategy strategy) {
+  masking::ThresholdParameters parameters;
   parameters.strategy = strategy;
   parameters.tone = in.display->tone_curve;
   std::vector<float> e(in.display->luminance.size());
-  ThresholdModel(parameters).compute(*in.dct, in.display->luminance, in.display->yuv.width, in.display->yuv.height, e);
+  masking::ThresholdModel(parameters)
+      .compute(*in.dct, in.display->luminance, in.display->yuv.width, in.display->yuv.height, e);
   return e;
 }
 
@@ -86,7 +87,7 @@ TEST(DctThresholdNode, FirstFrameMapIsTheToleranceAndReportsItsMeanRelativeThres
     harness.set_input<image::DisplayFrame>("frame", in.display);
     // Each strategy reads only its own DCT input: the other one carries nothing.
     const bool quantised = std::string(strategy) == "quantization_dependent";
-    harness.set_input<codec::LumaDct>(quantised ? "quantised_dct" : "dct", in.dct);
+    harness.set_input<masking::LumaDct>(quantised ? "quantised_dct" : "dct", in.dct);
     harness.set_empty_input(quantised ? "dct" : "quantised_dct");
     harness.set_empty_input("previous");
     harness.run(0);
@@ -96,8 +97,9 @@ TEST(DctThresholdNode, FirstFrameMapIsTheToleranceAndReportsItsMeanRelativeThres
     EXPECT_EQ(map->width, 32);
     EXPECT_EQ(map->height, 16);
     EXPECT_TRUE(map->valid.empty());
-    const Strategy s = std::string(strategy) == "quantization_dependent" ? Strategy::quantization_dependent
-                                                                         : Strategy::motion_compensated;
+    const masking::Strategy s = std::string(strategy) == "quantization_dependent"
+                                    ? masking::Strategy::quantization_dependent
+                                    : masking::Strategy::motion_compensated;
     EXPECT_EQ(map->threshold, tolerance_of(in, s)) << strategy;
     EXPECT_DOUBLE_EQ(frame_stat(harness, "mean_relative_threshold"),
                      mean_relative_threshold(map->threshold, in.display->luminance));
@@ -115,11 +117,11 @@ TEST(DctThresholdNode, BlendsWithThePreviousMapWhereItHolds) {
   previous->valid.assign(256, 1);
   for (int p = 0; p < 256; p += 3) previous->valid[p] = 0;
   harness.set_input<image::DisplayFrame>("frame", in.display);
-  harness.set_input<codec::LumaDct>("dct", in.dct);
+  harness.set_input<masking::LumaDct>("dct", in.dct);
   harness.set_input<ThresholdMap>("previous", previous);
   harness.run(3);
   const auto map = harness.output<ThresholdMap>("map");
-  const std::vector<float> e = tolerance_of(in, Strategy::motion_compensated);
+  const std::vector<float> e = tolerance_of(in, masking::Strategy::motion_compensated);
   for (int p = 0; p < 256; ++p) {
     const float expected = previous->valid[p] ? 0.75f * e[p] + 0.25f * 0.5f : e[p];
     ASSERT_FLOAT_EQ(map->threshold[p], expected) << p;
@@ -132,7 +134,7 @@ TEST(DctThresholdNode, HigherQscaleGivesAHigherMeanRelativeThreshold) {
     graph::NodeHarness harness(dct_threshold_descriptor());
     const Inputs in = make_inputs(0, 32, 32, qscale, 5);
     harness.set_input<image::DisplayFrame>("frame", in.display);
-    harness.set_input<codec::LumaDct>("dct", in.dct);
+    harness.set_input<masking::LumaDct>("dct", in.dct);
     harness.set_empty_input("previous");
     harness.run(0);
     const double relative = frame_stat(harness, "mean_relative_threshold");
@@ -148,7 +150,7 @@ TEST(DctThresholdNode, WritesToleranceAndMapDumps) {
   graph::NodeHarness harness(dct_threshold_descriptor(), {}, graph::PipelineInfo{}, &files);
   const Inputs in = make_inputs(0, 16, 16, 16, 3);
   harness.set_input<image::DisplayFrame>("frame", in.display);
-  harness.set_input<codec::LumaDct>("dct", in.dct);
+  harness.set_input<masking::LumaDct>("dct", in.dct);
   harness.set_empty_input("previous");
   harness.run(0);
   EXPECT_TRUE(std::filesystem::exists(directory / "aux" / "0000_tolerance.pfm"));
@@ -163,14 +165,14 @@ TEST(DctThresholdNode, RejectsMismatchedInputs) {
   const Inputs in = make_inputs(0, 16, 16, 16, 1);
   const Inputs other = make_inputs(1, 16, 16, 16, 1);
   harness.set_input<image::DisplayFrame>("frame", in.display);
-  harness.set_input<codec::LumaDct>("dct", other.dct);
+  harness.set_input<masking::LumaDct>("dct", other.dct);
   harness.set_empty_input("previous");
   EXPECT_THROW(harness.run(0), graph::NodeError);
   auto small = std::make_shared<ThresholdMap>();
   small->width = 8;
   small->height = 8;
   small->threshold.assign(64, 0.1f);
-  harness.set_input<codec::LumaDct>("dct", in.dct);
+  harness.set_input<masking::LumaDct>("dct", in.dct);
   harness.set_input<ThresholdMap>("previous", small);
   EXPECT_THROW(harness.run(0), graph::NodeError);
   EXPECT_THROW(graph::NodeHarness(dct_threshold_descriptor(), {{"map_low", "2"}, {"map_high", "1"}}),

@@ -32,9 +32,9 @@
 #include <oneapi/tbb/parallel_for.h>
 
 #include "graph/node.h"
-#include "nodes/camera/eye_rays.h"
+#include "nodes/camera/camera_payloads.h"
 #include "nodes/camera/gbuffer_motion.h"
-#include "nodes/perceptual/threshold_map.h"
+#include "nodes/perceptual/perceptual_payloads.h"
 
 namespace r2m::reproject {
 

@@ -1,20 +1,8 @@
 #pragma once
 #include "graph/descriptor.h"
-#include "nodes/camera/gbuffer.h"
-#include "nodes/perceptual/threshold_map.h"
+#include "nodes/reproject/map_reprojection.h"
 
 namespace r2m::reproject {
-
-struct ReprojectOptions {
-  float depth_tolerance = 0.03f;   // relative
-  float normal_similarity = 0.9f;  // cosine
-};
-
-// The map computed after `previous`'s frame, carried into `current`'s pixel grid (see
-// reproject.cpp); pixels without a valid correspondence are marked invalid in `result`.
-void reproject_map(const camera::GBuffer& current, const camera::GBuffer& previous,
-                   const perceptual::ThresholdMap& previous_map, const ReprojectOptions& options,
-                   perceptual::ThresholdMap& result);
 
 const graph::NodeDescriptor& reproject_descriptor();
 

@@ -4,8 +4,8 @@
 
 #include "graph/harness.h"
 #include "nodes/accel/accel.h"
+#include "nodes/camera/camera_payloads.h"
 #include "nodes/camera/eye_ray_tracing.h"
-#include "nodes/camera/eye_rays.h"
 #include "tests/test_support.h"
 
 namespace r2m::reproject {

@@ -73,14 +73,14 @@
 #include <numbers>
 
 #include "graph/node.h"
-#include "nodes/accel/accel_update.h"
-#include "nodes/camera/eye_rays.h"
-#include "nodes/image/images.h"
+#include "nodes/accel/accel_payloads.h"
+#include "nodes/camera/camera_payloads.h"
+#include "nodes/image/image_payloads.h"
 #include "nodes/light/light_payloads.h"
 #include "nodes/shade/direct_lighting.h"
 #include "nodes/shade/frontier_memory.h"
-#include "nodes/shade/pixel_reuse.h"
 #include "nodes/shade/irradiance_cache.h"
+#include "nodes/shade/pixel_reuse.h"
 #include "nodes/shade/shading_outputs.h"
 
 namespace r2m::shade {

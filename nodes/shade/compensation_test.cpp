@@ -10,12 +10,12 @@
 #include <oneapi/tbb/global_control.h>
 
 #include "graph/harness.h"
-#include "nodes/accel/accel_update.h"
-#include "nodes/camera/eye_rays.h"
-#include "nodes/image/images.h"
+#include "nodes/accel/accel_payloads.h"
+#include "nodes/camera/camera_payloads.h"
+#include "nodes/image/image_payloads.h"
+#include "nodes/light/halton.h"
 #include "nodes/light/light_payloads.h"
 #include "nodes/light/light_tree.h"
-#include "nodes/light/halton.h"
 #include "nodes/light/photon_tracing.h"
 #include "nodes/shade/brute_force.h"
 #include "nodes/shade/cached_indirect.h"

@@ -41,11 +41,11 @@
 #include <oneapi/tbb/parallel_for.h>
 
 #include "graph/node.h"
-#include "nodes/accel/accel_update.h"
-#include "nodes/camera/eye_rays.h"
-#include "nodes/image/images.h"
+#include "nodes/accel/accel_payloads.h"
+#include "nodes/camera/camera_payloads.h"
+#include "nodes/image/image_payloads.h"
 #include "nodes/light/light_tree.h"
-#include "nodes/perceptual/threshold_map.h"
+#include "nodes/perceptual/perceptual_payloads.h"
 #include "nodes/shade/direct_lighting.h"
 #include "nodes/shade/frontier_memory.h"
 #include "nodes/shade/indirect_lighting.h"

@@ -5,9 +5,9 @@
 #include <gtest/gtest.h>
 
 #include "graph/harness.h"
-#include "nodes/accel/accel_update.h"
-#include "nodes/camera/eye_rays.h"
-#include "nodes/image/images.h"
+#include "nodes/accel/accel_payloads.h"
+#include "nodes/camera/camera_payloads.h"
+#include "nodes/image/image_payloads.h"
 #include "nodes/shade/direct_lighting.h"
 
 namespace r2m::shade {

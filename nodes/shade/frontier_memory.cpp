@@ -1,6 +1,6 @@
 #include "nodes/shade/frontier_memory.h"
 
-#include "nodes/reproject/reproject.h"
+#include "nodes/reproject/map_reprojection.h"
 
 namespace r2m::shade {
 

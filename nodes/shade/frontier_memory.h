@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "nodes/camera/gbuffer.h"
-#include "nodes/perceptual/threshold_map.h"
+#include "nodes/perceptual/perceptual_payloads.h"
 
 namespace r2m::shade {
 

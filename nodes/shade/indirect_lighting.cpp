@@ -7,7 +7,7 @@
 #include <oneapi/tbb/enumerable_thread_specific.h>
 #include <oneapi/tbb/parallel_for.h>
 
-#include "nodes/image/images.h"
+#include "nodes/image/image_payloads.h"
 #include "nodes/shade/direct_lighting.h"
 #include "nodes/shade/path_tracing.h"
 #include "nodes/shade/tile_lightcut.h"
@@ -56,7 +56,7 @@ std::uint32_t sum_lights(const accel::AccelState& accel, std::span<const light::
     while (lanes < 16 && next < count) {
       const std::size_t index = next++;
       const light::EmitterGeometry& emitter = emitters[index];
-      const float g = light::detail::unshadowed_geometry(position, shading_normal, emitter, min_distance_squared);
+      const float g = light::unshadowed_geometry(position, shading_normal, emitter, min_distance_squared);
       if (!(g > 0.0f)) continue;
       const glm::vec3 ray = emitter.position - origin;
       const float length = glm::length(ray);
@@ -113,7 +113,7 @@ light::LightcutResult surface_lightcut(const accel::AccelState& accel, const lig
   glm::dvec3 total(0.0);
   result.shadow_rays = sum_lights(accel, workspace.cut_emitters, workspace.cut_intensities, point.position,
                                   point.normal, geometric_normal,
-                                  light::detail::clamp_distance_squared(options.min_distance), ray_offset, total);
+                                  light::clamp_distance_squared(options.min_distance), ray_offset, total);
   result.radiance = point.albedo * std::numbers::inv_pi_v<float> * glm::vec3(total);
   return result;
 }
@@ -224,7 +224,7 @@ ShadingStatistics all_lights_pixels(const accel::AccelState& accel, const camera
                                     const LightArrays& lights, float min_distance, float ray_offset,
                                     std::span<glm::vec3> radiance, graph::RowBand rows) {
   if (lights.empty()) return {};
-  const float min_distance_squared = light::detail::clamp_distance_squared(min_distance);
+  const float min_distance_squared = light::clamp_distance_squared(min_distance);
   const auto light_count = static_cast<std::uint32_t>(lights.size());
   return for_each_macroblock(gbuffer, rows, [&](std::size_t pixel, ShadingStatistics& statistics) {
     glm::dvec3 total(0.0);
@@ -245,7 +245,7 @@ std::uint64_t compensate_clamp(const ClampCompensation& inputs, std::span<glm::v
   const std::span<const light::Vpl> emitter_samples = inputs.emitter_samples;
   const graph::RowBand band = inputs.rows.clamped(gbuffer.height);
   if (rays <= 0 || band.rows() == 0 || !(min_distance > 0.0f)) return 0;
-  const float min_distance_squared = light::detail::clamp_distance_squared(min_distance);
+  const float min_distance_squared = light::clamp_distance_squared(min_distance);
   const DirectLightingOptions direct_options{.area_samples = static_cast<int>(emitter_samples.size()),
                                              .min_distance = min_distance};
   std::vector<std::uint64_t> per_row(static_cast<std::size_t>(band.rows()), 0);

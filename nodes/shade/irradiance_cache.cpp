@@ -35,7 +35,7 @@ float radical_inverse_base2(std::uint32_t bits) {
 // Returns +inf when every ray escapes.
 float harmonic_mean_distance(const accel::AccelState& accel, const glm::vec3& position,
                              const glm::vec3& geometric_normal, int ray_count, float offset) {
-  const light::detail::Frame frame(geometric_normal);
+  const light::Frame frame(geometric_normal);
   const glm::vec3 origin = position + geometric_normal * offset;
   alignas(64) int valid[16];
   alignas(64) RTCRayHit16 packet;

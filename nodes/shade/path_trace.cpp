@@ -44,9 +44,9 @@
 #include <limits>
 
 #include "graph/node.h"
-#include "nodes/accel/accel_update.h"
-#include "nodes/camera/eye_rays.h"
-#include "nodes/image/images.h"
+#include "nodes/accel/accel_payloads.h"
+#include "nodes/camera/camera_payloads.h"
+#include "nodes/image/image_payloads.h"
 #include "nodes/shade/path_tracing.h"
 #include "nodes/shade/shading_outputs.h"
 

@@ -8,9 +8,9 @@
 
 #include "graph/node.h"
 #include "nodes/camera/gbuffer.h"
-#include "nodes/image/images.h"
+#include "nodes/image/image_payloads.h"
 #include "nodes/light/light_payloads.h"
-#include "nodes/perceptual/threshold_map.h"
+#include "nodes/perceptual/perceptual_payloads.h"
 #include "nodes/shade/indirect_lighting.h"
 
 namespace r2m::shade {

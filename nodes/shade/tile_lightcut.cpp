@@ -16,19 +16,19 @@
 namespace r2m::shade {
 namespace {
 
-using V = light::detail::PixelLanes;
+using V = light::PixelLanes;
 // A lane mask: -1 in the lanes it holds, 0 elsewhere (what comparing two V gives).
-using Mask = light::detail::PixelLanesInt;
+using Mask = light::PixelLanesInt;
 template <class Real>
-using Vec3 = light::detail::Vec3Of<Real>;
+using Vec3 = light::Vec3Of<Real>;
 
-inline V splat(float x) { return light::detail::splat(x, V{}); }
+inline V splat(float x) { return light::splat(x, V{}); }
 inline Mask less(V a, V b) { return a < b; }
 inline Mask less_equal(V a, V b) { return a <= b; }
 inline V select(Mask k, V yes, V no) { return k ? yes : no; }
 inline V masked_add(V sum, Mask k, V x) { return k ? sum + x : sum; }
 // sum + a·b (fused) in the lanes of k, sum elsewhere.
-inline V masked_mul_add(V a, V b, V sum, Mask k) { return k ? light::detail::mul_add(a, b, sum) : sum; }
+inline V masked_mul_add(V a, V b, V sum, Mask k) { return k ? light::mul_add(a, b, sum) : sum; }
 inline V masked_max(V sum, Mask k, V x) { return k ? (sum < x ? x : sum) : sum; }
 inline V minimum(V a, V b) { return b < a ? b : a; }
 inline V maximum(V a, V b) { return a < b ? b : a; }
@@ -94,14 +94,14 @@ struct Walk {
 };
 
 struct Points {
-  light::detail::PointBounds<V> at;
+  light::PointBounds<V> at;
   Vec3<V> origin;  // shadow-ray origins: offset along the geometric normal
   V offset, twice_offset;
 };
 
 V broadcast_component(const float (&values)[3][2], int axis, int child) { return splat(values[axis][child]); }
 
-light::detail::ClusterBounds<V> child_bounds(const light::NodeChildren& record, int child) {
+light::ClusterBounds<V> child_bounds(const light::NodeChildren& record, int child) {
   const auto vec = [&](const float (&values)[3][2]) {
     return Vec3<V>{broadcast_component(values, 0, child), broadcast_component(values, 1, child),
                    broadcast_component(values, 2, child)};
@@ -113,7 +113,7 @@ light::detail::ClusterBounds<V> child_bounds(const light::NodeChildren& record, 
 
 // cos θ_x · G of one emitter at every lane's point, without visibility (0 behind either surface).
 V unshadowed_geometry(const Points& points, const light::EmitterGeometry& emitter) {
-  return light::detail::point_geometry(points.at.position, points.at.axis, emitter, points.at.min_distance_squared);
+  return light::point_geometry(points.at.position, points.at.axis, emitter, points.at.min_distance_squared);
 }
 
 }  // namespace
@@ -155,7 +155,7 @@ class Walker {
     const Vec3<V>& origin = points_.origin;
     const Vec3<V> ray{splat(emitter.position.x) - origin.x, splat(emitter.position.y) - origin.y,
                       splat(emitter.position.z) - origin.z};
-    const V length = light::detail::square_root(light::detail::dot(ray, ray));
+    const V length = light::square_root(light::dot(ray, ray));
     // A light within the offset has nothing between it and the point that a ray could find.
     const Mask cast = lit & less(points_.twice_offset, length);
     if (any(cast)) {
@@ -186,7 +186,7 @@ class Walker {
     const std::uint32_t root = tree_.root();
     const bool root_is_leaf = tree_.is_leaf(root);
     const V root_bound =
-        root_is_leaf ? zero : light::detail::error_bound(child_bounds(tree_.root_record(), 0), points_.at);
+        root_is_leaf ? zero : light::error_bound(child_bounds(tree_.root_record(), 0), points_.at);
     const light::LightTreeNode& root_node = tree_.node(root);
     const V root_geometry = any(walk.traced & walk.active)
                                 ? shadowed_geometry(tree_.emitter(root_node.representative), walk.traced & walk.active)
@@ -206,7 +206,7 @@ class Walker {
         // A child's light is part of its parent's, so the parent's bound holds for it too: the
         // clamp keeps bounds monotone down the tree, which makes every cut a frontier.
         bound[c] = leaf[c] ? zero
-                           : minimum(light::detail::error_bound(child_bounds(record, c), points_.at), entry.bound);
+                           : minimum(light::error_bound(child_bounds(record, c), points_.at), entry.bound);
       }
       const Mask traced = entry.lanes & walk.traced;
       // The first child stands for the parent's representative: its ray is the parent's.
@@ -248,7 +248,7 @@ class Walker {
         if (walk.track_worst) walk.worst[j] = masked_max(walk.worst[j], in, bound);
       }
       if (j == 0 && walk.unshadowed) {
-        const V energy = light::detail::dot(points_.at.weighted_albedo,
+        const V energy = light::dot(points_.at.weighted_albedo,
                                             Vec3<V>{splat(intensity.x), splat(intensity.y), splat(intensity.z)});
         walk.unshadowed_sum = masked_mul_add(energy, geometry, walk.unshadowed_sum, in);
         walk.bound_sum = masked_add(walk.bound_sum, in & ~leaf_mask(leaf), bound);
@@ -306,7 +306,7 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
   // The points in lanes; idle lanes get a black albedo (bound 0) and are never walked.
   alignas(64) float values[19][kTileLanes] = {};
   for (int i = 0; i < count; ++i) {
-    const light::detail::Frame frame(input.shading_normal[i]);
+    const light::Frame frame(input.shading_normal[i]);
     const glm::vec3 weighted = input.albedo[i] * std::numbers::inv_pi_v<float> * light::kLuminanceWeights;
     const glm::vec3 origin = input.position[i] + input.geometric_normal[i] * ray_offset;
     const glm::vec3 fields[] = {input.position[i], frame.tangent, frame.bitangent, frame.axis, weighted, origin};
@@ -319,7 +319,7 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
   const auto vec = [&](int f) { return Vec3<V>{load(values[3 * f]), load(values[3 * f + 1]), load(values[3 * f + 2])}; };
   Points points;
   points.at = {vec(0), vec(1), vec(2), vec(3), vec(4),
-               splat(light::detail::clamp_distance_squared(options.min_distance))};
+               splat(light::clamp_distance_squared(options.min_distance))};
   points.origin = vec(5);
   points.offset = splat(ray_offset);
   points.twice_offset = splat(2.0f * ray_offset);
@@ -347,7 +347,7 @@ void TileLightcut::evaluate(const accel::AccelState& accel, const light::LightTr
   if (relative) {
     const V root_bound = tree.is_leaf(tree.root())
                              ? splat(0.0f)
-                             : light::detail::error_bound(child_bounds(tree.root_record(), 0), points.at);
+                             : light::error_bound(child_bounds(tree.root_record(), 0), points.at);
     alignas(64) float coarse[kTileLanes] = {};
     for (int i = 0; i < count; ++i)
       coarse[i] = std::max(lane(root_bound, i) * (1.0f / 16.0f),

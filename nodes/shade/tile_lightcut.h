@@ -49,8 +49,8 @@
 
 namespace r2m::shade {
 
-// Points cut together: one per lane of a vector register (light::detail::PixelLanes).
-inline constexpr int kTileLanes = light::detail::kPixelLanes;
+// Points cut together: one per lane of a vector register (light::PixelLanes).
+inline constexpr int kTileLanes = light::kPixelLanes;
 
 // The points of one tile, lane by lane; lanes from `count` on are idle.
 struct TilePoints {

@@ -23,7 +23,7 @@
 #include <memory>
 
 #include "graph/node.h"
-#include "nodes/codec/ffmpeg/coded_pictures_payload.h"
+#include "nodes/codec/codec_payloads.h"
 #include "nodes/sink/muxer.h"
 
 namespace r2m::sink {

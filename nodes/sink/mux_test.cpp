@@ -6,9 +6,9 @@
 #include <filesystem>
 
 #include "graph/harness.h"
-#include "nodes/codec/ffmpeg/coded_pictures_payload.h"
+#include "nodes/codec/codec_payloads.h"
 #include "nodes/codec/ffmpeg/ffmpeg_encode.h"
-#include "nodes/image/images.h"
+#include "nodes/image/image_payloads.h"
 #include "nodes/sink/muxer.h"
 #include "nodes/sink/test_pattern.h"
 #include "nodes/sink/video_decoder.h"

@@ -27,7 +27,7 @@
 #include <memory>
 
 #include "graph/node.h"
-#include "nodes/codec/mpeg_encode.h"
+#include "nodes/codec/codec_payloads.h"
 #include "nodes/sink/stream_channel.h"
 #include "nodes/sink/stream_nodes.h"
 

@@ -31,8 +31,7 @@
 #include <thread>
 
 #include "graph/node.h"
-#include "nodes/codec/ffmpeg/coded_pictures_payload.h"
-#include "nodes/codec/mpeg_encode.h"
+#include "nodes/codec/codec_payloads.h"
 #include "nodes/sink/stream_channel.h"
 #include "nodes/sink/stream_nodes.h"
 #include "nodes/sink/stream_ts.h"

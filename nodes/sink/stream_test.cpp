@@ -12,9 +12,9 @@
 #include <thread>
 
 #include "graph/harness.h"
+#include "nodes/codec/codec_payloads.h"
 #include "nodes/codec/mpeg_encode.h"
-#include "nodes/codec/ffmpeg/coded_pictures_payload.h"
-#include "nodes/image/images.h"
+#include "nodes/image/image_payloads.h"
 #include "nodes/sink/stream_channel.h"
 #include "nodes/sink/stream_nodes.h"
 #include "nodes/sink/stream_ts.h"

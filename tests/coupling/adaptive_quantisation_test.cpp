@@ -1,4 +1,4 @@
-// Per-macroblock adaptive quantisation (issue 6 item 5) end to end through the encoder and a
+// Per-macroblock adaptive quantisation end to end through the encoder and a
 // real decoder: the masking model picks every macroblock's quantiser_scale, the stream still
 // decodes cleanly, the published LumaDct carries the scales the coder used, and at equal
 // bitrate the perceptual error is spread more evenly over the macroblocks than with one
@@ -24,8 +24,8 @@
 
 #include "nodes/codec/dct.h"
 #include "nodes/codec/mpeg_encoder.h"
-#include "nodes/perceptual/adaptive_quantisation.h"
-#include "nodes/perceptual/threshold_model.h"
+#include "nodes/masking/adaptive_quantisation.h"
+#include "nodes/masking/threshold_model.h"
 #include "nodes/sink/video_decoder.h"
 
 namespace r2m {
@@ -59,7 +59,7 @@ std::shared_ptr<image::YuvFrame> test_picture(int frame) {
 struct CodedRun {
   std::int64_t bits = 0;
   std::vector<std::int64_t> picture_bits;  // coded order = display order (intra only)
-  std::vector<std::shared_ptr<const codec::LumaDct>> dcts;
+  std::vector<std::shared_ptr<const masking::LumaDct>> dcts;
   std::vector<image::YuvFrame> decoded;
 };
 
@@ -76,9 +76,9 @@ CodedRun code(int qscale, bool adaptive, const std::filesystem::path& file, std:
   settings.gop_size = 1;  // intra: the quantiser alone decides the error
   settings.anchor_distance = 1;
   if (adaptive) {
-    settings.macroblock_multipliers = [](const codec::LumaDct& dct) {
-      return perceptual::macroblock_qscale_multipliers(dct, perceptual::ThresholdParameters{},
-                                                       perceptual::AdaptiveQuantisation{});
+    settings.macroblock_multipliers = [](const masking::LumaDct& dct) {
+      return masking::macroblock_qscale_multipliers(dct, masking::ThresholdParameters{},
+                                                       masking::AdaptiveQuantisation{});
     };
   }
   codec::MpegEncoder encoder(settings);
@@ -118,8 +118,8 @@ std::vector<double> macroblock_errors(const image::YuvFrame& source, const image
       mean_dc += original[offset];
     }
   mean_dc /= blocks_x * blocks_x;
-  const perceptual::ThresholdParameters parameters;
-  const perceptual::QuantiserMatrix matrix = perceptual::quantiser_matrix(perceptual::mpeg2_default_intra_matrix);
+  const masking::ThresholdParameters parameters;
+  const masking::QuantiserMatrix matrix = masking::quantiser_matrix(masking::mpeg2_default_intra_matrix);
   const int macroblocks_x = kSize / 16;
   std::vector<double> pooled(static_cast<std::size_t>(macroblocks_x) * macroblocks_x, 0.0);
   std::array<float, 64> masked{};
@@ -127,8 +127,8 @@ std::vector<double> macroblock_errors(const image::YuvFrame& source, const image
     for (int bx = 0; bx < blocks_x; ++bx) {
       const std::size_t offset = (static_cast<std::size_t>(by) * blocks_x + bx) * 64;
       const std::span<const float, 64> c(original.data() + offset, 64);
-      const float factor = perceptual::luminance_masking_factor(c[0], static_cast<float>(mean_dc), parameters);
-      perceptual::masked_thresholds(c, factor, matrix, parameters.contrast_masking_exponent, masked);
+      const float factor = masking::luminance_masking_factor(c[0], static_cast<float>(mean_dc), parameters);
+      masking::masked_thresholds(c, factor, matrix, parameters.contrast_masking_exponent, masked);
       double sum = 0;
       for (int i = 0; i < 64; ++i) sum += std::pow(std::abs(coded[offset + i] - c[i]) / masked[i], 4.0);
       pooled[static_cast<std::size_t>(by / 2) * macroblocks_x + bx / 2] += sum;
@@ -198,7 +198,7 @@ TEST_F(AdaptiveQuantisation, StreamDecodesAndDctCarriesTheScalesUsed) {
         const std::size_t offset = (static_cast<std::size_t>(by) * blocks_x + bx) * 64;
         for (int i = 1; i < 64; ++i) {
           const float error = std::abs(dct->dequantized[offset + i] - dct->original[offset + i]);
-          const float entry = perceptual::mpeg2_default_intra_matrix[i];
+          const float entry = masking::mpeg2_default_intra_matrix[i];
           EXPECT_LE(error, entry * scale / 16.0f + 1.0f);
           if (scale == largest && error > entry * smallest / 16.0f + 1.0f) coarse_error_seen = true;
         }
@@ -214,12 +214,12 @@ TEST_F(AdaptiveQuantisation, StreamDecodesAndDctCarriesTheScalesUsed) {
 // macroblocks tolerate less than at the picture's scale, coarser ones more.
 TEST_F(AdaptiveQuantisation, ThresholdModelFollowsTheMacroblockScales) {
   const CodedRun run = coded(16, true);
-  const codec::LumaDct& dct = *run.dcts.front();
+  const masking::LumaDct& dct = *run.dcts.front();
   const auto source = test_picture(0);
-  perceptual::ThresholdParameters parameters;
+  masking::ThresholdParameters parameters;
   std::vector<float> luminance(static_cast<std::size_t>(kSize) * kSize);
   for (std::size_t i = 0; i < luminance.size(); ++i) luminance[i] = parameters.tone.luma_code_to_linear(source->y[i]);
-  const perceptual::ThresholdModel model(parameters);
+  const masking::ThresholdModel model(parameters);
   std::vector<float> adapted(luminance.size()), uniform(luminance.size());
   model.compute(dct, luminance, kSize, kSize, adapted, dct.macroblock_quantiser_scale);
   const std::vector<int> everywhere(dct.macroblock_quantiser_scale.size(), 16);

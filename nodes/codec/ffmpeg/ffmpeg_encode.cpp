@@ -30,9 +30,9 @@
 #include <cmath>
 
 #include "graph/node.h"
-#include "nodes/codec/ffmpeg/coded_pictures_payload.h"
+#include "nodes/codec/codec_payloads.h"
 #include "nodes/codec/ffmpeg/ffmpeg_encoder.h"
-#include "nodes/image/images.h"
+#include "nodes/image/image_payloads.h"
 
 namespace r2m::codec {
 namespace {

@@ -3,8 +3,8 @@
 #include <gtest/gtest.h>
 
 #include "graph/harness.h"
-#include "nodes/codec/ffmpeg/coded_pictures_payload.h"
-#include "nodes/image/images.h"
+#include "nodes/codec/codec_payloads.h"
+#include "nodes/image/image_payloads.h"
 #include "nodes/sink/test_pattern.h"
 
 namespace r2m::codec {

@@ -37,10 +37,10 @@
 #include <span>
 #include <vector>
 
-#include "nodes/codec/dct_data.h"
 #include "nodes/image/tone_curve.h"
+#include "nodes/masking/luma_dct.h"
 
-namespace r2m::perceptual {
+namespace r2m::masking {
 
 // ISO/IEC 13818-2 §6.3.11 default intra quantiser matrix, natural order (index v * 8 + u).
 inline constexpr std::array<std::uint8_t, 64> mpeg2_default_intra_matrix = {
@@ -71,8 +71,8 @@ enum class DcQuantisation {
 // worst-case error at all. `none` takes that reading, with |c| < 1/2 as "zero" since this DCT is
 // float.
 //
-// The default is `none`, decided by which reading comes nearer the paper's Table 1 (issue 6
-// item 5). Mean ΔY/Y over lit pixels (pixels darker than 1 % of the frame mean left out),
+// The default is `none`, decided by which reading comes nearer the paper's Table 1.
+// Mean ΔY/Y over lit pixels (pixels darker than 1 % of the frame mean left out),
 // full coupled pipeline at 256x256, stats.json's mean_relative_threshold over the frames of
 // `r2m run pipelines/<scene>.yaml --frames 4 (conference: 3) --resolution 256x256 --set
 // encode.qscale=Q --set threshold.zero_sign=Z` (frame to frame it moves by < 0.5 % absolute):
@@ -131,7 +131,7 @@ struct DistortionSteps {
   DcQuantisation dc = DcQuantisation::intra_dc_step;
   float signless_below = 0.0f;   // |c| below this keeps c unchanged (SignOfZero::none); 0: never
 };
-DistortionSteps distortion_steps(const codec::LumaDct& dct, int quantiser_scale, DcQuantisation dc);
+DistortionSteps distortion_steps(const LumaDct& dct, int quantiser_scale, DcQuantisation dc);
 
 // Eq. 3: the worst-case distorted coefficients of one block from its original coefficients,
 // its masked thresholds (masked_thresholds) and luminance factor (for the DC rule).
@@ -193,11 +193,11 @@ class ThresholdModel {
   // `macroblock_quantiser_scale`, when not empty, holds the quantiser_scale of every coded
   // 16x16 macroblock (raster order) for an encoder that adapts it per macroblock; otherwise
   // dct.quantiser_scale applies to the whole frame.
-  void compute(const codec::LumaDct& dct, std::span<const float> luminance, int width, int height,
+  void compute(const LumaDct& dct, std::span<const float> luminance, int width, int height,
                std::span<float> tolerance, std::span<const int> macroblock_quantiser_scale = {}) const;
 
   // The mean DC of the coefficients masking reads (c or c~ by strategy): c̄_00 of Eq. 1.
-  double mean_dc(const codec::LumaDct& dct) const;
+  double mean_dc(const LumaDct& dct) const;
 
  private:
   ThresholdParameters parameters_;
@@ -211,7 +211,7 @@ class ThresholdModel {
 void temporal_blend(std::span<const float> tolerance, std::span<const float> previous,
                     std::span<const std::uint8_t> valid, float weight, std::span<float> threshold);
 
-// The carry step of the `intra_propagated` strategy (issue 6 item 6, the paper's future work):
+// The carry step of the `intra_propagated` strategy (the paper's future work):
 // Eq. 1-4 run only on I-pictures, and every other picture of the GOP gets the I-picture's map
 // carried along the exact motion (the `reproject` node's job, frame by frame). This fills the
 // map of such a picture: threshold = relaxation * carried where the carry found a
@@ -223,4 +223,4 @@ void carry_threshold(std::span<const float> carried, std::span<const std::uint8_
                      std::span<const float> luminance, float relative_floor, float relaxation,
                      std::span<float> threshold);
 
-}  // namespace r2m::perceptual
+}  // namespace r2m::masking

@@ -1,4 +1,4 @@
-#include "nodes/perceptual/adaptive_quantisation.h"
+#include "nodes/masking/adaptive_quantisation.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -8,7 +8,7 @@
 #include <stdexcept>
 #include <string>
 
-namespace r2m::perceptual {
+namespace r2m::masking {
 namespace {
 
 void require(bool condition, const std::string& message) {
@@ -17,7 +17,7 @@ void require(bool condition, const std::string& message) {
 
 }  // namespace
 
-std::vector<float> block_masking_factors(const codec::LumaDct& dct, const ThresholdParameters& parameters) {
+std::vector<float> block_masking_factors(const LumaDct& dct, const ThresholdParameters& parameters) {
   require(dct.width > 0 && dct.height > 0 && dct.width % 8 == 0 && dct.height % 8 == 0,
           "frame is not whole 8x8 blocks");
   const std::size_t blocks = static_cast<std::size_t>(dct.blocks_x()) * dct.blocks_y();
@@ -44,7 +44,7 @@ std::vector<float> block_masking_factors(const codec::LumaDct& dct, const Thresh
   return factors;
 }
 
-std::vector<float> macroblock_qscale_multipliers(const codec::LumaDct& dct, const ThresholdParameters& parameters,
+std::vector<float> macroblock_qscale_multipliers(const LumaDct& dct, const ThresholdParameters& parameters,
                                                  const AdaptiveQuantisation& adaptive) {
   require(dct.width % 16 == 0 && dct.height % 16 == 0, "frame is not whole macroblocks");
   require(adaptive.minimum_multiplier > 0.0f && adaptive.minimum_multiplier <= 1.0f &&
@@ -96,4 +96,4 @@ std::vector<int> macroblock_quantiser_scales(std::span<const float> multipliers,
   return scales;
 }
 
-}  // namespace r2m::perceptual
+}  // namespace r2m::masking

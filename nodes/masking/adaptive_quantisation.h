@@ -1,5 +1,5 @@
 #pragma once
-// Per-macroblock adaptive quantisation from the masking model (issue 6 item 5; the paper
+// Per-macroblock adaptive quantisation from the masking model (the paper
 // leaves it as an option, after Rosenholtz and Watson 1996): where masking hides more error,
 // quantise coarser; where it hides less, finer, so that the perceptual error is roughly
 // uniform over the frame while the bitrate stays about the same.
@@ -20,10 +20,10 @@
 #include <span>
 #include <vector>
 
-#include "nodes/codec/dct_data.h"
-#include "nodes/perceptual/threshold_model.h"
+#include "nodes/masking/luma_dct.h"
+#include "nodes/masking/threshold_model.h"
 
-namespace r2m::perceptual {
+namespace r2m::masking {
 
 struct AdaptiveQuantisation {
   float strength = 1.0f;            // exponent on the masking factor; 0 gives uniform qscale
@@ -32,10 +32,10 @@ struct AdaptiveQuantisation {
 };
 
 // Masking factor per 8x8 block (raster order): mean over AC of m_ij / q_ij.
-std::vector<float> block_masking_factors(const codec::LumaDct& dct, const ThresholdParameters& parameters);
+std::vector<float> block_masking_factors(const LumaDct& dct, const ThresholdParameters& parameters);
 
 // Multiplier of quantiser_scale per 16x16 macroblock, raster order over (width/16) x (height/16).
-std::vector<float> macroblock_qscale_multipliers(const codec::LumaDct& dct, const ThresholdParameters& parameters,
+std::vector<float> macroblock_qscale_multipliers(const LumaDct& dct, const ThresholdParameters& parameters,
                                                  const AdaptiveQuantisation& adaptive);
 
 // round(base * multiplier), clamped to [minimum, maximum] (MPEG-2 quantiser_scale runs 1..112
@@ -43,4 +43,4 @@ std::vector<float> macroblock_qscale_multipliers(const codec::LumaDct& dct, cons
 std::vector<int> macroblock_quantiser_scales(std::span<const float> multipliers, int base_quantiser_scale,
                                              int minimum = 1, int maximum = 112);
 
-}  // namespace r2m::perceptual
+}  // namespace r2m::masking

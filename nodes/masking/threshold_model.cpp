@@ -1,4 +1,4 @@
-#include "nodes/perceptual/threshold_model.h"
+#include "nodes/masking/threshold_model.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -9,9 +9,9 @@
 #include <stdexcept>
 #include <string>
 
-#include "nodes/perceptual/fast_math.h"
+#include "nodes/masking/fast_math.h"
 
-namespace r2m::perceptual {
+namespace r2m::masking {
 namespace {
 
 // basis[k * 8 + n] = α(k) cos((2n + 1) k π / 16): the orthonormal DCT-II matrix, row k.
@@ -50,7 +50,7 @@ void masked_thresholds(std::span<const float, 64> masking_coefficients, float lu
   masked[0] = matrix[0] * luminance_factor;  // no contrast masking of DC
 }
 
-DistortionSteps distortion_steps(const codec::LumaDct& dct, int quantiser_scale, DcQuantisation dc) {
+DistortionSteps distortion_steps(const LumaDct& dct, int quantiser_scale, DcQuantisation dc) {
   require(quantiser_scale >= 1 && quantiser_scale <= 112,
           "quantiser_scale " + std::to_string(quantiser_scale) + " outside MPEG's 1..112");
   require(dct.intra_dc_precision_bits >= 8 && dct.intra_dc_precision_bits <= 11,
@@ -169,7 +169,7 @@ ThresholdModel::ThresholdModel(const ThresholdParameters& parameters)
   require(parameters.relative_floor >= 0.0f, "relative floor must not be negative");
 }
 
-double ThresholdModel::mean_dc(const codec::LumaDct& dct) const {
+double ThresholdModel::mean_dc(const LumaDct& dct) const {
   const std::vector<float>& source =
       parameters_.strategy == Strategy::motion_compensated ? dct.original : dct.dequantized;
   const std::size_t blocks = source.size() / 64;
@@ -179,7 +179,7 @@ double ThresholdModel::mean_dc(const codec::LumaDct& dct) const {
   return sum / static_cast<double>(blocks);
 }
 
-void ThresholdModel::compute(const codec::LumaDct& dct, std::span<const float> luminance, int width, int height,
+void ThresholdModel::compute(const LumaDct& dct, std::span<const float> luminance, int width, int height,
                              std::span<float> tolerance, std::span<const int> macroblock_quantiser_scale) const {
   const int coded_width = dct.width;
   const int coded_height = dct.height;
@@ -287,4 +287,4 @@ void carry_threshold(std::span<const float> carried, std::span<const std::uint8_
   }
 }
 
-}  // namespace r2m::perceptual
+}  // namespace r2m::masking

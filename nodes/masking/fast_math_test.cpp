@@ -1,10 +1,10 @@
-#include "nodes/perceptual/fast_math.h"
+#include "nodes/masking/fast_math.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-namespace r2m::perceptual {
+namespace r2m::masking {
 namespace {
 
 // Relative error against std:: in double, sampled densely and log-uniformly: a polynomial
@@ -47,4 +47,4 @@ TEST(FastMath, PowMatchesTheContrastMaskingRange) {
 }
 
 }  // namespace
-}  // namespace r2m::perceptual
+}  // namespace r2m::masking

@@ -10,7 +10,7 @@
 #include <cstdint>
 #include <vector>
 
-namespace r2m::codec {
+namespace r2m::masking {
 
 struct LumaDct {
   int width = 0;   // luma samples
@@ -37,4 +37,4 @@ struct LumaDct {
   int anchor_distance = 1;
 };
 
-}  // namespace r2m::codec
+}  // namespace r2m::masking

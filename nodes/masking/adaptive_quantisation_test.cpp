@@ -1,4 +1,4 @@
-#include "nodes/perceptual/adaptive_quantisation.h"
+#include "nodes/masking/adaptive_quantisation.h"
 
 #include <gtest/gtest.h>
 
@@ -6,13 +6,13 @@
 #include <numeric>
 #include <vector>
 
-namespace r2m::perceptual {
+namespace r2m::masking {
 namespace {
 
 // A frame built directly in the DCT domain: every block gets a DC and, optionally, one AC
 // coefficient (0,1) of the given amplitude.
-codec::LumaDct frame(int macroblocks_x, int macroblocks_y, const std::vector<std::pair<float, float>>& dc_and_ac_per_block) {
-  codec::LumaDct dct;
+LumaDct frame(int macroblocks_x, int macroblocks_y, const std::vector<std::pair<float, float>>& dc_and_ac_per_block) {
+  LumaDct dct;
   dct.width = macroblocks_x * 16;
   dct.height = macroblocks_y * 16;
   dct.quantiser_scale = 16;
@@ -36,20 +36,20 @@ double geometric_mean(const std::vector<float>& values) {
 TEST(BlockMaskingFactors, MeanAcElevationByHand) {
   // Two blocks at the mean DC (luminance factor 1): a flat one (factor 1) and one with
   // c_01 = 160 = 10 q_01, whose m_01 / q_01 = 10^0.7 = 5.0118723; mean over 63 AC terms.
-  const codec::LumaDct dct = frame(1, 1, {{1024.0f, 0.0f}, {1024.0f, 160.0f}});
+  const LumaDct dct = frame(1, 1, {{1024.0f, 0.0f}, {1024.0f, 160.0f}});
   const std::vector<float> factors = block_masking_factors(dct, ThresholdParameters{});
   ASSERT_EQ(factors.size(), 4u);
   EXPECT_NEAR(factors[0], 1.0f, 1e-6);
   EXPECT_NEAR(factors[1], (62.0 + 5.0118723) / 63.0, 1e-5);
   // A block at half the mean DC: luminance factor 0.5^1.298 for every AC term.
-  const codec::LumaDct darker = frame(1, 1, {{512.0f, 0.0f}, {1536.0f, 0.0f}});
+  const LumaDct darker = frame(1, 1, {{512.0f, 0.0f}, {1536.0f, 0.0f}});
   EXPECT_NEAR(block_masking_factors(darker, ThresholdParameters{})[0], 0.40668960, 1e-6);
 }
 
 TEST(MacroblockMultipliers, GeometricMeanIsOneAndMaskedMacroblocksGetCoarser) {
   // 4 x 2 macroblocks: the 2 x 8 block rows alternate bright-textured and dark-flat columns
   // pairwise, so macroblock columns 0, 2 are textured and 1, 3 flat.
-  codec::LumaDct dct = frame(4, 2, {{1024.0f, 0.0f}});
+  LumaDct dct = frame(4, 2, {{1024.0f, 0.0f}});
   for (int by = 0; by < dct.blocks_y(); ++by)
     for (int bx = 0; bx < dct.blocks_x(); ++bx) {
       const std::size_t k = static_cast<std::size_t>(by) * dct.blocks_x() + bx;
@@ -76,7 +76,7 @@ TEST(MacroblockMultipliers, GeometricMeanIsOneAndMaskedMacroblocksGetCoarser) {
 TEST(MacroblockMultipliers, LeastMaskedBlockDecides) {
   // One macroblock whose top-left block is flat and the other three textured, beside a
   // macroblock that is flat throughout: equal minima, so both get multiplier 1.
-  codec::LumaDct dct = frame(2, 1, {{1024.0f, 0.0f}});
+  LumaDct dct = frame(2, 1, {{1024.0f, 0.0f}});
   for (std::size_t k : {1u, 4u, 5u}) dct.original[k * 64 + 1] = 400.0f;  // blocks (1,0), (0,1), (1,1)
   const std::vector<float> multipliers = macroblock_qscale_multipliers(dct, ThresholdParameters{}, AdaptiveQuantisation{});
   EXPECT_NEAR(multipliers[0], 1.0f, 1e-6);
@@ -87,7 +87,7 @@ TEST(MacroblockMultipliers, ClampingKeepsTheGeometricMean) {
   // One strongly masked macroblock among seven flat ones: every AC term of its blocks is
   // 100 q_01, so f = 100^0.7 = 25.1 and unclamped μ_0 = f^(7/8) = 16.7; the clamp at 2 binds
   // and the seven others settle at 2^(-1/7).
-  codec::LumaDct dct = frame(8, 1, {{1024.0f, 0.0f}});
+  LumaDct dct = frame(8, 1, {{1024.0f, 0.0f}});
   for (std::size_t k : {0u, 1u, 16u, 17u})  // macroblock 0
     for (int i = 1; i < 64; ++i) dct.original[k * 64 + i] = 1600.0f;
   const std::vector<float> multipliers = macroblock_qscale_multipliers(dct, ThresholdParameters{}, AdaptiveQuantisation{});
@@ -97,10 +97,10 @@ TEST(MacroblockMultipliers, ClampingKeepsTheGeometricMean) {
 }
 
 TEST(MacroblockMultipliers, StrengthZeroAndUniformFramesGiveOne) {
-  codec::LumaDct textured = frame(3, 2, {{900.0f, 250.0f}, {300.0f, 0.0f}, {1800.0f, -40.0f}});
+  LumaDct textured = frame(3, 2, {{900.0f, 250.0f}, {300.0f, 0.0f}, {1800.0f, -40.0f}});
   for (float m : macroblock_qscale_multipliers(textured, ThresholdParameters{}, AdaptiveQuantisation{0.0f, 0.5f, 2.0f}))
     EXPECT_NEAR(m, 1.0f, 1e-6);
-  const codec::LumaDct uniform = frame(3, 2, {{700.0f, 50.0f}});
+  const LumaDct uniform = frame(3, 2, {{700.0f, 50.0f}});
   for (float m : macroblock_qscale_multipliers(uniform, ThresholdParameters{}, AdaptiveQuantisation{}))
     EXPECT_NEAR(m, 1.0f, 1e-6);
   EXPECT_THROW(macroblock_qscale_multipliers(uniform, ThresholdParameters{}, AdaptiveQuantisation{1.0f, 1.5f, 2.0f}),
@@ -115,4 +115,4 @@ TEST(MacroblockQuantiserScales, RoundAndClampToTheLegalRange) {
 }
 
 }  // namespace
-}  // namespace r2m::perceptual
+}  // namespace r2m::masking

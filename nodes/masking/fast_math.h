@@ -8,7 +8,7 @@
 #include <cmath>
 #include <cstdint>
 
-namespace r2m::perceptual {
+namespace r2m::masking {
 
 // log2 of a positive normal float. Splits x = 2^e * m with m in [sqrt(1/2), sqrt(2)) and
 // evaluates log2(m) = 2/ln2 * atanh(s), s = (m - 1) / (m + 1), |s| <= 0.172, by its odd series
@@ -57,4 +57,4 @@ inline float fast_exp2(float y) {
 // x^p for positive normal x.
 inline float fast_pow(float x, float p) { return fast_exp2(p * fast_log2(x)); }
 
-}  // namespace r2m::perceptual
+}  // namespace r2m::masking

@@ -1,4 +1,4 @@
-#include "nodes/perceptual/threshold_model.h"
+#include "nodes/masking/threshold_model.h"
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
@@ -9,7 +9,7 @@
 #include <numbers>
 #include <vector>
 
-namespace r2m::perceptual {
+namespace r2m::masking {
 namespace {
 
 // ---------------------------------------------------------------------------------------
@@ -95,7 +95,7 @@ Pattern texture(double mean, double amplitude, std::uint32_t seed) {
 }
 
 struct TestFrame {
-  codec::LumaDct dct;
+  LumaDct dct;
   std::vector<float> luminance;
 };
 
@@ -138,7 +138,7 @@ std::vector<double> block_of(const std::vector<float>& coefficients, std::size_t
 // Eq. 4 for the whole frame, from the reference blocks.
 std::vector<double> reference_tolerance(const TestFrame& f, Strategy strategy, DcQuantisation dc,
                                         const image::ToneCurve& tone = {}) {
-  const codec::LumaDct& d = f.dct;
+  const LumaDct& d = f.dct;
   const std::vector<float>& masking = strategy == Strategy::motion_compensated ? d.original : d.dequantized;
   const std::size_t blocks = masking.size() / 64;
   double mean = 0.0;
@@ -226,8 +226,8 @@ TEST(ContrastMasking, FollowsEquation2AndLeavesDcUnmasked) {
   EXPECT_NEAR(masked[8], 32.0f, 1e-5);  // 30 < 32: no elevation
 }
 
-codec::LumaDct frame_header(int qscale) {
-  codec::LumaDct dct;
+LumaDct frame_header(int qscale) {
+  LumaDct dct;
   dct.quantiser_scale = qscale;
   dct.intra_matrix = mpeg2_default_intra_matrix;
   return dct;
@@ -314,7 +314,7 @@ TEST(WorstCaseBlock, DcReadings) {
   std::array<float, 64> masked{};
   masked_thresholds(c, 0.5f, default_matrix, 0.7f, masked);
   std::array<float, 64> d{};
-  codec::LumaDct header = frame_header(48);
+  LumaDct header = frame_header(48);
   worst_case_block(c, masked, 0.5f, default_matrix,
                    distortion_steps(header, 48, DcQuantisation::intra_dc_step), d);
   EXPECT_FLOAT_EQ(d[0], 1026.0f);  // 1024 + 1/2 * 8 * 0.5
@@ -626,4 +626,4 @@ TEST(CarryThreshold, RelaxesWhereTheCarryHoldsAndFallsBackToTheFloor) {
 }
 
 }  // namespace
-}  // namespace r2m::perceptual
+}  // namespace r2m::masking
