@@ -33,6 +33,8 @@ add_subdirectory(compare)
 
 add_subdirectory(distributed)
 
+add_subdirectory(layers)
+
 # libFuzzer targets: only in the clang build of `./r2m test --fuzz SECONDS` (build-fuzz/).
 if(R2M_FUZZ)
   add_subdirectory(fuzz)
