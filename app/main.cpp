@@ -44,6 +44,13 @@ std::string parameter_range(const graph::ParamSpec& p) {
   return fmt::format("{}..{}", p.min, p.max);
 }
 
+// A Markdown table cell: an unescaped | would end the cell and break the row.
+std::string markdown_cell(std::string_view text) {
+  std::string cell;
+  for (char c : text) cell += c == '|' ? std::string("\\|") : std::string(1, c);
+  return cell;
+}
+
 void print_catalogue(const std::string& only, bool markdown) {
   for (const graph::NodeDescriptor* d : nodes::registry().all()) {
     if (!only.empty() && d->type_name != only) continue;
@@ -52,13 +59,14 @@ void print_catalogue(const std::string& only, bool markdown) {
       fmt::print("| port | direction | type | doc |\n|---|---|---|---|\n");
       for (const auto& p : d->inputs)
         fmt::print("| `{}` | in{} | {} | {} |\n", p.name, p.accepts_delayed ? " (back-edge)" : p.optional ? " (optional)" : "",
-                   p.type->name, p.doc);
-      for (const auto& p : d->outputs) fmt::print("| `{}` | out | {} | {} |\n", p.name, p.type->name, p.doc);
+                   p.type->name, markdown_cell(p.doc));
+      for (const auto& p : d->outputs)
+        fmt::print("| `{}` | out | {} | {} |\n", p.name, p.type->name, markdown_cell(p.doc));
       if (!d->parameters.empty()) {
         fmt::print("\n| parameter | kind | default | range | doc |\n|---|---|---|---|---|\n");
         for (const auto& p : d->parameters)
           fmt::print("| `{}` | {} | `{}` | {} | {}{} |\n", p.name, graph::to_string(p.kind), p.default_value,
-                     parameter_range(p), p.doc, p.schedulable ? " (schedulable)" : "");
+                     markdown_cell(parameter_range(p)), markdown_cell(p.doc), p.schedulable ? " (schedulable)" : "");
       }
       fmt::print("\n");
     } else {

@@ -699,7 +699,7 @@ void PipelineLoader::validate(Pipeline& pipeline, Diagnostics& diagnostics) cons
   for (const NodeInstance& node : pipeline.nodes) has_sink |= node.descriptor != nullptr && node.descriptor->side_effect;
   if (!has_sink && !pipeline.nodes.empty())
     diagnostics.error({pipeline.info.file.string(), 1, 1},
-                      "the pipeline has no sink (a node such as mux or image_writer): it would compute nothing");
+                      "the pipeline has no sink (a node such as mux or stream_sink): it would compute nothing");
 }
 
 void PipelineLoader::check_inputs(Pipeline& pipeline, Diagnostics& diagnostics) const {

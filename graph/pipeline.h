@@ -80,7 +80,8 @@ class PipelineLoader {
  public:
   explicit PipelineLoader(const Registry& registry) : registry_(registry) {}
 
-  // Stage 1: YAML to the raw structure (syntax, top-level keys, edge strings).
+  // Stage 1: YAML to the raw structure (syntax, top-level keys, edge strings), and that the
+  // scene file it names exists.
   Pipeline parse_file(const std::filesystem::path& path, Diagnostics& diagnostics) const;
   Pipeline parse_text(const std::string& text, const std::string& file_name, Diagnostics& diagnostics) const;
   // Stage 2: node types resolved against the registry.
@@ -91,8 +92,8 @@ class PipelineLoader {
                         Diagnostics& diagnostics) const;
   // Stage 4: endpoints resolved to ports, types checked.
   void link(Pipeline& pipeline, Diagnostics& diagnostics) const;
-  // Stage 5: whole-graph rules (one source per input, required inputs, cycles, scene file,
-  // a sink exists) and each node type's cross-parameter checks.
+  // Stage 5: whole-graph rules (one source per input, required inputs, cycles, a sink
+  // exists) and each node type's cross-parameter checks.
   void validate(Pipeline& pipeline, Diagnostics& diagnostics) const;
   // Stage 5b, for validation without a run: each node type's checks of the files it would
   // read when created (NodeDescriptor::check_inputs), reported as instantiate reports them.

@@ -1,7 +1,11 @@
 // The node catalogue as a whole: every registered type is complete and documented, its
-// defaults are valid values of its own parameters, its source carries the doc block with
-// the parameter table, and every pipeline shipped in pipelines/ validates.
+// defaults are valid values of its own parameters, its source carries the doc block whose
+// parameter table agrees with the descriptor (kind, default, range), and every pipeline
+// shipped in pipelines/ validates.
+#include <array>
+#include <cmath>
 #include <fstream>
+#include <map>
 #include <regex>
 #include <sstream>
 
@@ -30,6 +34,52 @@ std::filesystem::path source_of(std::string_view type_name) {
   return {};
 }
 
+// The rows of a doc block's parameter table ("// | name | kind | default | range | doc |"), by
+// parameter name: {kind, default, range}.
+std::map<std::string, std::array<std::string, 3>> parameter_rows(const std::string& header) {
+  std::map<std::string, std::array<std::string, 3>> rows;
+  static const std::regex row(R"(^// \|\s*([A-Za-z0-9_.]+)\s*\|\s*([^|]*?)\s*\|\s*([^|]*?)\s*\|\s*([^|]*?)\s*\|)");
+  std::istringstream lines(header);
+  std::smatch match;
+  for (std::string line; std::getline(lines, line);)
+    if (std::regex_search(line, match, row) && match[1] != "parameter") rows[match[1]] = {match[2], match[3], match[4]};
+  return rows;
+}
+
+// A number as doc blocks write it: 0.5, 1e-6, 10^7, 2^53; NaN when it is none.
+double number_in(const std::string& text) {
+  const std::size_t power = text.find('^');
+  try {
+    std::size_t used = 0;
+    if (power != std::string::npos)
+      return std::pow(std::stod(text.substr(0, power)), std::stod(text.substr(power + 1), &used));
+    const double value = std::stod(text, &used);
+    return used == text.size() ? value : std::nan("");
+  } catch (const std::exception&) {
+    return std::nan("");
+  }
+}
+
+bool same_value(const std::string& documented, std::string_view declared) {
+  const double a = number_in(documented), b = number_in(std::string(declared));
+  if (!std::isnan(a) || !std::isnan(b)) return a == b;
+  const auto unquoted = [](std::string_view t) { return t == "\"\"" ? std::string_view{} : t; };
+  return unquoted(documented) == unquoted(declared);
+}
+
+// The range column: "a..b" for numbers (empty when unbounded), "x, y" for choices.
+bool same_range(const std::string& documented, const graph::ParamSpec& p) {
+  if (p.kind == graph::ParamKind::choice) {
+    std::string choices;
+    for (std::string_view c : p.choices) choices += (choices.empty() ? "" : ", ") + std::string(c);
+    return documented == choices;
+  }
+  if (std::isinf(p.min) && std::isinf(p.max)) return documented.empty();
+  const std::size_t dots = documented.find("..");
+  return dots != std::string::npos && number_in(documented.substr(0, dots)) == p.min &&
+         number_in(documented.substr(dots + 2)) == p.max;
+}
+
 TEST(Registry, EveryNodeTypeIsCompleteAndDocumented) {
   const auto& all = nodes::registry().all();
   ASSERT_FALSE(all.empty());
@@ -53,11 +103,22 @@ TEST(Registry, EveryNodeTypeIsCompleteAndDocumented) {
     const std::string text = read_text(source);
     const std::string header = text.substr(0, text.find("#include"));
     EXPECT_NE(header.find("Example"), std::string::npos) << source << " has no YAML example in its doc block";
+    const auto rows = parameter_rows(header);
     for (const auto& p : d->parameters) {
       EXPECT_FALSE(p.doc.empty()) << p.name;
-      EXPECT_NE(header.find("| " + std::string(p.name) + " "), std::string::npos)
-          << source << ": doc block lacks parameter " << p.name;
+      const auto row = rows.find(std::string(p.name));
+      if (row == rows.end()) {
+        ADD_FAILURE() << source << ": doc block lacks parameter " << p.name;
+        continue;
+      }
+      const auto& [kind, default_value, range] = row->second;
+      EXPECT_EQ(kind, graph::to_string(p.kind)) << source << ": doc block's kind of " << p.name;
+      EXPECT_TRUE(same_value(default_value, p.default_value))
+          << source << ": doc block says " << p.name << " defaults to " << default_value << ", the descriptor "
+          << p.default_value;
+      EXPECT_TRUE(same_range(range, p)) << source << ": doc block's range of " << p.name << " is '" << range << "'";
     }
+    EXPECT_EQ(rows.size(), d->parameters.size()) << source << ": doc block lists parameters the descriptor lacks";
   }
 }
 
