@@ -18,7 +18,7 @@ if(TARGET r2m_codec)
   r2m_bench(codec_encoder_bench LIBS r2m_codec PkgConfig::FFMPEG)
 endif()
 if(TARGET r2m_nodes)
-  # Renders its sequences once through the product's nodes, then codes them (issue 5).
+  # Renders its sequences once through the product's nodes, then codes them, so that both encoders code the same frames.
   r2m_bench(codec_rendered_bench LIBS r2m_nodes PkgConfig::FFMPEG)
   if(TARGET codec_rendered_bench)
     target_compile_definitions(codec_rendered_bench PRIVATE R2M_BENCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
@@ -67,7 +67,7 @@ if(TARGET r2m_app)
   endif()
 endif()
 if(TARGET r2m_distributed AND MPIEXEC_EXECUTABLE)
-  # Runs r2m under mpirun and models more machines from what it measured (issue 9).
+  # Runs r2m under mpirun and models more machines from what it measured, to estimate what a cluster buys.
   r2m_bench(distributed_scaling_bench LIBS MPI::MPI_CXX nlohmann_json::nlohmann_json fmt::fmt)
   target_compile_definitions(distributed_scaling_bench PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>"
                              MPIEXEC="${MPIEXEC_EXECUTABLE}" R2M_BENCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

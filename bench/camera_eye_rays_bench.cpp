@@ -1,4 +1,4 @@
-// Eye-ray throughput on Sponza at 512x512 (issue 3): Embree packets (16/8/4 wide), streams
+// Eye-ray throughput on Sponza at 512x512: Embree packets (16/8/4 wide), streams
 // (rtcIntersect1M) and single rays, each over 16x16 macroblocks. Two figures per mode:
 //   intersect: Embree traversal only (rays/s), the number the paper's packet claim is about;
 //   g-buffer:  the full eye_rays work (re-intersection, attribute interpolation, texture

@@ -2,7 +2,7 @@
 // mpeg2video (EPZS search, and -motion_est zero) on rendered sequences: the Cornell box and
 // Sponza (or Sibenik) camera paths, frames per second on one thread and BD-rate (bitrate at
 // equal luma PSNR) over quantiser_scale_code 2..31 (quantiser_scale 4..62), the same GOP
-// (N=12, M=3, open), B-pictures and qscale for both (issue 5, acceptance).
+// (N=12, M=3, open), B-pictures and qscale for both (the encoder's acceptance figures).
 //
 //   codec_rendered_bench [frames=300] [size=512] [cache=/tmp/r2m-codec-bench] [scenes=cornell-box,sponza] [ours|types|rate|hash]
 //
@@ -40,7 +40,7 @@
 #include "graph/pipeline.h"
 #include "nodes/all_nodes.h"
 #include "nodes/camera/eye_rays.h"
-#include "nodes/image/images.h"
+#include "nodes/image/image_payloads.h"
 
 using namespace r2m;
 using namespace r2m::codec::bench;

@@ -1,4 +1,4 @@
-// coupling_speedup_bench: what the perceptual coupling buys (issue 6, paper Table 1). For each
+// coupling_speedup_bench: what the perceptual coupling buys (paper Table 1). For each
 // scene at 512x512 (the Cornell box; Sponza and Sibenik when R2M_ASSETS has them) and qscale
 // 2 and 48, the built r2m runs, one after the other in this process:
 //   adaptive      pipelines/<scene>.yaml: cached_indirect steered by the threshold map

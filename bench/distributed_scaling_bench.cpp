@@ -1,5 +1,5 @@
 // distributed_scaling_bench: what splitting frames into bands of rows between MPI processes
-// buys (issue 9), measured on this machine and extrapolated by a model built from those
+// buys, measured on this machine and extrapolated by a model built from those
 // measurements alone.
 //
 // It runs the pipeline (default: the coupled Cornell box with per-pixel lightcuts, whose

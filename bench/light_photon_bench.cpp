@@ -1,4 +1,4 @@
-// photon_trace cost (issue 4): anchor placement (once per animation) and one frame of photon
+// photon_trace cost: anchor placement (once per animation) and one frame of photon
 // tracing + splatting, on the Cornell box (2,000 anchors, 3·10^5 photons) and, with
 // R2M_ASSETS, Sponza (8,900 anchors, 10^6 photons) and Sibenik (9,100 anchors, 10^6 photons).
 // Each frame figure is the median of `repetitions` runs, with all threads and with one, plus

@@ -1,4 +1,4 @@
-// Light tree and lightcut study (issue 4): build time of the greedy and top-down builders,
+// Light tree and lightcut study: build time of the greedy and top-down builders,
 // per-frame update time, lightcut throughput and mean cut size, and the lightcut error against
 // brute force, for VPL counts of the Cornell box (2,000), Sponza/Sibenik (9,000) and a large
 // set (150,000). Synthetic scene: VPLs and shading points on the walls of an open box, with an

@@ -1,5 +1,5 @@
-# cornell-box-intra-propagated: the coupled pipeline with the intra_propagated strategy (issue 6
-# item 6, the paper's future work): Eq. 1-4 run only on I-pictures; P- and B-pictures get the
+# cornell-box-intra-propagated: the coupled pipeline with the intra_propagated strategy (the
+# paper's future work): Eq. 1-4 run only on I-pictures; P- and B-pictures get the
 # last map carried along the exact motion by reproject, relaxed by `relaxation` for B-pictures.
 # Scene: the textured Cornell box with the rolling ball (self-contained).
 # The encoder takes the renderer's exact motion; after each frame dct_threshold turns the

@@ -13,11 +13,11 @@
 #include <oneapi/tbb/global_control.h>
 
 #include "graph/harness.h"
-#include "nodes/accel/accel_update.h"
-#include "nodes/camera/eye_rays.h"
-#include "nodes/image/images.h"
+#include "nodes/accel/accel_payloads.h"
+#include "nodes/camera/camera_payloads.h"
+#include "nodes/image/image_payloads.h"
 #include "nodes/light/light_payloads.h"
-#include "nodes/perceptual/threshold_map.h"
+#include "nodes/perceptual/perceptual_payloads.h"
 #include "nodes/shade/brute_force.h"
 #include "nodes/shade/cached_indirect.h"
 #include "nodes/shade/direct_light.h"
@@ -152,7 +152,7 @@ ReferenceAccuracy reference_accuracy(const LitScene& lit, const image::RadianceI
           harness.counter("mean_cut_size")};
 }
 
-// Acceptance item of issue 4: against brute force over the same VPLs, the pixel's error stays
+// The shading stage's accuracy promise: against brute force over the same VPLs, the pixel's error stays
 // within the 2 % the rule is taken of for at least 98 % of the pixels. As in Walter et al. and
 // the paper's reference, the 2 % are of the pixel's luminance, direct light included, and the
 // error is that of the pixel. Walter's own stopping rule (each cluster's bound below 2 %)

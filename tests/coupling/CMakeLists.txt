@@ -1,4 +1,4 @@
-# The coupling of renderer and encoder (issue 6) across nodes: adaptive quantisation through
+# The coupling of renderer and encoder across nodes: adaptive quantisation through
 # encoder and decoder, and whole coupled pipelines through the built r2m at small size.
 if(TARGET r2m_sink AND TARGET r2m_codec AND TARGET r2m_perceptual)
   r2m_test(coupling_adaptive_quantisation_test SOURCES adaptive_quantisation_test.cpp

@@ -18,7 +18,7 @@
 //   (the issue's wording) and against the uncoded ground truth (the paper's Fig. 6a: "their RMS
 //   error with respect to the uncompressed reference is very similar").
 //
-// What the coded-against-coded measure can show (issue 6 report; main at 12e098f, 64x64,
+// What the coded-against-coded measure can show (measured on main at 12e098f, 64x64,
 // frames 1..3; 2 % reference / per-pixel steered / difference):
 //   qscale  2: 49.43 / 48.81 dB (-0.62)   against the uncoded truth 49.45 / 49.20 (-0.25)
 //   qscale 16: 46.50 / 41.84 dB (-4.66)                             35.20 / 35.21 (+0.01)

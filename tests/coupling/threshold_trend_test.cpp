@@ -1,4 +1,4 @@
-// Issue 6 acceptance: on the Cornell box and Sponza the mean relative threshold rises
+// The coupling's promise: on the Cornell box and Sponza the mean relative threshold rises
 // monotonically with qscale (2, 16, 48) and the mean lightcut size falls, in the full coupled
 // pipeline (encoder DCT -> dct_threshold -> reproject -> cached_indirect). Frame 0 is left out
 // of the means: no map exists yet, it renders with the 2 % rule whatever the qscale.

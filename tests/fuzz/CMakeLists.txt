@@ -1,4 +1,4 @@
-# libFuzzer targets (issue 7, robustness). Only in a clang build configured with -DR2M_FUZZ=ON,
+# libFuzzer targets (robustness). Only in a clang build configured with -DR2M_FUZZ=ON,
 # as `./r2m test --fuzz SECONDS` does (build-fuzz/): there every library is compiled with
 # -fsanitize=fuzzer-no-link,address,undefined for coverage and checks, and these targets add
 # libFuzzer's main. Seeds: the shipped pipelines and scenes plus corpus/obj; dictionaries in

@@ -1,4 +1,4 @@
-# The robustness suite (issue 7): failure injection through the built r2m, numerical stress
+# The robustness suite: failure injection through the built r2m, numerical stress
 # of whole pipelines (read back through --dump aux) and of the light tree.
 r2m_test(robustness_failure_test SOURCES failure_injection_test.cpp LIBS r2m_sink r2m_deps)
 target_compile_definitions(robustness_failure_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")

@@ -1,4 +1,4 @@
-// Failure injection (issue 7, robustness): a node that throws at frame k, an output folder
+// Failure injection (robustness): a node that throws at frame k, an output folder
 // that cannot be created, a video path into a missing folder, and a full disk. Each run must
 // stop with a clear message and exit code 1, and what was written before the failure must
 // stay a valid video.

@@ -1,4 +1,4 @@
-// Extremely bright VPLs (issue 7, robustness), the case the light stage's own degenerate
+// Extremely bright VPLs (robustness), the case the light stage's own degenerate
 // tests (coincident, zero-energy, broken normals) leave out: intensities near the top of the
 // float range, thirty decades of dynamic range in one tree, and a tree updated a thousand
 // times between blinding and dark. Cluster sums, error bounds and cuts must stay finite and

@@ -1,4 +1,4 @@
-// Numerical stress (issue 7, robustness): degenerate and sliver triangles, scene scales 1e-3
+// Numerical stress (robustness): degenerate and sliver triangles, scene scales 1e-3
 // and 1e5, no light at all and a light a million times too bright, and a 1,000-frame run.
 // Each renders the Cornell box through the global-illumination pipeline (eye rays, direct
 // light, photon-traced anchor VPLs, the light tree updated every frame, the irradiance cache)
