@@ -18,18 +18,11 @@
 namespace r2m {
 namespace {
 
-std::string read_text(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
 // The source file that defines a node type (the one whose descriptor names it).
 std::filesystem::path source_of(std::string_view type_name) {
   const std::string needle = ".type_name = \"" + std::string(type_name) + "\"";
   for (const auto& entry : std::filesystem::recursive_directory_iterator(testing::source_dir() / "nodes"))
-    if (entry.path().extension() == ".cpp" && read_text(entry.path()).find(needle) != std::string::npos)
+    if (entry.path().extension() == ".cpp" && testing::read_bytes(entry.path()).find(needle) != std::string::npos)
       return entry.path();
   return {};
 }
@@ -100,7 +93,7 @@ TEST(Registry, EveryNodeTypeIsCompleteAndDocumented) {
     // The doc block at the top of the source lists every parameter (Mitsuba-style plugin docs).
     const std::filesystem::path source = source_of(d->type_name);
     ASSERT_FALSE(source.empty()) << "no source names this type";
-    const std::string text = read_text(source);
+    const std::string text = testing::read_bytes(source);
     const std::string header = text.substr(0, text.find("#include"));
     EXPECT_NE(header.find("Example"), std::string::npos) << source << " has no YAML example in its doc block";
     const auto rows = parameter_rows(header);

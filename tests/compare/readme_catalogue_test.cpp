@@ -61,10 +61,8 @@ TEST(ReadmeTables, CountsCellsAsMarkdownDoes) {
 }
 
 TEST(ReadmeTables, EveryRowHasItsHeadersColumns) {
-  std::ifstream in(testing::source_dir() / "README.md");
-  std::stringstream text;
-  text << in.rdbuf();
-  for (const std::string& row : broken_rows(text.str())) ADD_FAILURE() << "README.md " << row;
+  for (const std::string& row : broken_rows(testing::read_bytes(testing::source_dir() / "README.md")))
+    ADD_FAILURE() << "README.md " << row;
 }
 
 TEST(ReadmeCatalogue, MatchesTheGeneratedCatalogue) {

@@ -3,7 +3,6 @@
 // docs/ARCHITECTURE.md lists (the table there is the rule this test reads).
 #include "tests/layers/include_rule.h"
 
-#include <fstream>
 #include <regex>
 #include <sstream>
 
@@ -13,13 +12,6 @@
 
 namespace r2m::layers {
 namespace {
-
-std::string read_text(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
 
 constexpr const char* small_layout = R"(Some prose.
 
@@ -96,7 +88,7 @@ TEST(IncludeRule, RejectsWhatCrossesALayer) {
 TEST(IncludeRule, TheTreeKeepsItsLayers) {
   const std::filesystem::path root = testing::source_dir();
   std::vector<std::string> errors;
-  const Layout layout = parse_layout(read_text(root / "docs" / "ARCHITECTURE.md"), errors);
+  const Layout layout = parse_layout(testing::read_bytes(root / "docs" / "ARCHITECTURE.md"), errors);
   for (const std::string& e : errors) ADD_FAILURE() << "docs/ARCHITECTURE.md: " << e;
 
   // The table is true: every folder under nodes/ is in it, and every header it names exists.
@@ -119,7 +111,7 @@ TEST(IncludeRule, TheTreeKeepsItsLayers) {
       const std::string extension = entry.path().extension().string();
       if (!entry.is_regular_file() || (extension != ".h" && extension != ".cpp")) continue;
       const std::string file = std::filesystem::relative(entry.path(), root).generic_string();
-      const std::string text = read_text(entry.path());
+      const std::string text = testing::read_bytes(entry.path());
       ++files;
       for (const std::string& included : quoted_includes(text)) {
         const std::string why = include_violation(layout, file, included);
