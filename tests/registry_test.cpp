@@ -7,6 +7,7 @@
 #include <fstream>
 #include <map>
 #include <regex>
+#include <set>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -96,6 +97,9 @@ TEST(Registry, EveryNodeTypeIsCompleteAndDocumented) {
     const std::string text = testing::read_bytes(source);
     const std::string header = text.substr(0, text.find("#include"));
     EXPECT_NE(header.find("Example"), std::string::npos) << source << " has no YAML example in its doc block";
+    std::set<std::string_view> names;
+    for (const auto& p : d->parameters)
+      EXPECT_TRUE(names.insert(p.name).second) << "parameter declared twice: " << p.name;
     const auto rows = parameter_rows(header);
     for (const auto& p : d->parameters) {
       EXPECT_FALSE(p.doc.empty()) << p.name;
@@ -111,7 +115,7 @@ TEST(Registry, EveryNodeTypeIsCompleteAndDocumented) {
           << p.default_value;
       EXPECT_TRUE(same_range(range, p)) << source << ": doc block's range of " << p.name << " is '" << range << "'";
     }
-    EXPECT_EQ(rows.size(), d->parameters.size()) << source << ": doc block lists parameters the descriptor lacks";
+    EXPECT_EQ(rows.size(), names.size()) << source << ": doc block lists parameters the descriptor lacks";
   }
 }
 

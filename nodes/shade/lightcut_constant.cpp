@@ -144,7 +144,6 @@ const graph::NodeDescriptor& lightcut_constant_descriptor() {
                      error_scale_parameter(),
                      looseness_parameter(),
                      tile_parameter(),
-           tile_parameter(),
                      {.name = "max_cut", .kind = graph::ParamKind::integer, .default_value = "1000", .min = 1,
                       .max = 1000000, .doc = "most clusters in one cut"},
                      {.name = "min_distance", .kind = graph::ParamKind::real, .default_value = "0.01", .min = 0,
