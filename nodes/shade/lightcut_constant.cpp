@@ -48,9 +48,9 @@
 #include "nodes/shade/lightcut_constant.h"
 
 #include "graph/node.h"
-#include "nodes/accel/accel_update.h"
-#include "nodes/camera/eye_rays.h"
-#include "nodes/image/images.h"
+#include "nodes/accel/accel_payloads.h"
+#include "nodes/camera/camera_payloads.h"
+#include "nodes/image/image_payloads.h"
 #include "nodes/light/light_payloads.h"
 #include "nodes/shade/frontier_memory.h"
 #include "nodes/shade/shading_outputs.h"
@@ -144,7 +144,6 @@ const graph::NodeDescriptor& lightcut_constant_descriptor() {
                      error_scale_parameter(),
                      looseness_parameter(),
                      tile_parameter(),
-           tile_parameter(),
                      {.name = "max_cut", .kind = graph::ParamKind::integer, .default_value = "1000", .min = 1,
                       .max = 1000000, .doc = "most clusters in one cut"},
                      {.name = "min_distance", .kind = graph::ParamKind::real, .default_value = "0.01", .min = 0,
