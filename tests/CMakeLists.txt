@@ -23,6 +23,17 @@ r2m_test(command_line_test SOURCES command_line_test.cpp LIBS r2m_deps)
 target_compile_definitions(command_line_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
 add_dependencies(command_line_test r2m)
 
+# Outputs do not depend on the thread count: output_identity.sh (whose main use is comparing two
+# builds, see its head) with this r2m on one worker thread and on two. The static Cornell box
+# has cached frames, whose dumps the framework writes as well.
+add_test(NAME output_identity_threads
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/output_identity.sh $<TARGET_FILE:r2m> $<TARGET_FILE:r2m>
+                 pipelines/cornell-box.yaml pipelines/cornell-box-static.yaml pipelines/cornell-box-ffmpeg.yaml
+         WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+set_tests_properties(output_identity_threads PROPERTIES
+                     ENVIRONMENT "R2M_IDENTITY_THREADS_REF=1;R2M_IDENTITY_THREADS_NEW=2;R2M_IDENTITY_STRICT=1"
+                     FAIL_REGULAR_EXPRESSION "FAIL|skip" TIMEOUT 600 LABELS integration)
+
 if(TARGET r2m_sink AND TARGET r2m_light_core)
   add_subdirectory(robustness)
 endif()
