@@ -1,5 +1,5 @@
 add_library(r2m_graph STATIC
-  band.cpp descriptor.cpp diagnostics.cpp executor.cpp harness.cpp node.cpp output_files.cpp parameters.cpp
+  band.cpp descriptor.cpp diagnostics.cpp dumps.cpp executor.cpp harness.cpp node.cpp output_files.cpp parameters.cpp
   pipeline.cpp profiler.cpp registry.cpp)
 target_link_libraries(r2m_graph PUBLIC r2m_deps)
 

@@ -14,5 +14,10 @@ const T* find_by_name(const std::vector<T>& items, std::string_view name) {
 const PortSpec* NodeDescriptor::find_input(std::string_view name) const { return find_by_name(inputs, name); }
 const PortSpec* NodeDescriptor::find_output(std::string_view name) const { return find_by_name(outputs, name); }
 const ParamSpec* NodeDescriptor::find_parameter(std::string_view name) const { return find_by_name(parameters, name); }
+const DumpSpec* NodeDescriptor::find_dump(DumpKind kind, std::string_view name) const {
+  for (const DumpSpec& dump : dumps)
+    if (dump.kind == kind && dump.name == name) return &dump;
+  return nullptr;
+}
 
 }  // namespace r2m::graph

@@ -8,6 +8,7 @@
 #include <string_view>
 #include <vector>
 
+#include "graph/dumps.h"
 #include "graph/parameters.h"
 #include "graph/payload.h"
 
@@ -66,6 +67,8 @@ struct NodeDescriptor {
   // A node that keeps state from frame to frame (an encoder, a muxer) must see every frame,
   // so the executor never skips it even when its inputs repeat.
   bool stateful = false;
+  // The images it can dump for inspection (graph/dumps.h); a name is unique within its kind.
+  std::vector<DumpSpec> dumps;
   std::unique_ptr<Node> (*create)(const NodeSetup& setup) = nullptr;
   // Checks that involve several parameters (M <= N, a size the level allows, ...), run at
   // validation so a bad value is reported before frame 0, not at frame 40.
@@ -78,6 +81,7 @@ struct NodeDescriptor {
   const PortSpec* find_input(std::string_view name) const;
   const PortSpec* find_output(std::string_view name) const;
   const ParamSpec* find_parameter(std::string_view name) const;
+  const DumpSpec* find_dump(DumpKind kind, std::string_view name) const;
 };
 
 }  // namespace r2m::graph

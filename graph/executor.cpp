@@ -110,6 +110,7 @@ class Executor {
     std::uint64_t previous_parameters = 0;
     std::shared_ptr<const std::vector<Value>> previous_outputs;
     std::vector<Context::FrameStat> previous_frame_stats;
+    std::shared_ptr<const std::vector<DumpImage>> previous_dumps;
     std::uint64_t runs = 0;
   };
 
@@ -176,6 +177,13 @@ class Executor {
         stat.frame = inputs.frame;
         frame_stats.push_back(std::move(stat));
       }
+      // The frame it reuses gets its dumps too: a cached frame's files are that frame's.
+      try {
+        if (state.previous_dumps) write_dumps(*instance.setup.files, inputs.frame, *state.previous_dumps);
+      } catch (const std::exception& e) {
+        record_failure(node_index, inputs.frame, e.what());
+        return {inputs.frame, nullptr, true};
+      }
     } else {
       Context context(instance.setup, inputs.frame, static_cast<std::uint64_t>(node_index) + 1, ++state.runs);
       context.inputs_ = inputs.values;
@@ -202,6 +210,7 @@ class Executor {
         for (std::size_t p = 0; p < descriptor.outputs.size(); ++p)
           if (!context.output_set_[p] && instance.setup.output_connected(descriptor.outputs[p].name))
             throw std::logic_error(fmt::format("produced no value on output '{}'", descriptor.outputs[p].name));
+        if (!context.dumps_.empty()) write_dumps(*instance.setup.files, inputs.frame, context.dumps_);
       } catch (const std::exception& e) {
         record_failure(node_index, inputs.frame, e.what());
         return {inputs.frame, nullptr, true};
@@ -213,6 +222,8 @@ class Executor {
       state.previous_versions = std::move(versions);
       state.previous_parameters = parameters;
       state.previous_outputs = outputs.values;
+      state.previous_dumps =
+          context.dumps_.empty() ? nullptr : std::make_shared<const std::vector<DumpImage>>(std::move(context.dumps_));
       state.previous_frame_stats.clear();
       for (const Context::FrameStat& stat : frame_stats)
         if (stat.frame == inputs.frame) state.previous_frame_stats.push_back(stat);

@@ -1,6 +1,11 @@
 // The framework on its own, with small test node types: loading stages, joins by frame,
 // back-edges, caching, pruning, frames in flight, failures and determinism.
+#include <unistd.h>
+
+#include <algorithm>
 #include <atomic>
+#include <filesystem>
+#include <fstream>
 #include <map>
 #include <mutex>
 
@@ -9,6 +14,7 @@
 
 #include "graph/executor.h"
 #include "graph/harness.h"
+#include "graph/output_files.h"
 #include "graph/pipeline.h"
 
 namespace r2m::graph {
@@ -182,15 +188,37 @@ const NodeDescriptor pair_descriptor{.type_name = "test_pair",
                                                  port<TestNumber>("twice", "twice the frame")},
                                      .create = &create_node<Pair>};
 
+// Passes its input on and dumps it: a 1x1 PFM of the value and a 1x1 grey PNG.
+class Dumping : public Node {
+ public:
+  explicit Dumping(const NodeSetup&) {}
+  void process(Context& context) override {
+    auto value = context.input<TestNumber>("value");
+    if (context.dump_wanted(DumpKind::aux, "value"))
+      context.dump(DumpKind::aux, "value", 1, 1, 1, {static_cast<float>(value->value)});
+    const auto grey = static_cast<std::uint8_t>(value->value);
+    context.dump(DumpKind::map, "value", 1, 1, {grey, grey, grey});
+    context.output("value", value);
+  }
+};
+
+const NodeDescriptor dumping_descriptor{.type_name = "test_dumping",
+                                        .doc = "passes values on and dumps them",
+                                        .inputs = {port<TestNumber>("value", "in")},
+                                        .outputs = {port<TestNumber>("value", "out")},
+                                        .dumps = {{"value", DumpKind::aux, "the value"},
+                                                  {"value", DumpKind::map, "the value as grey"}},
+                                        .create = &create_node<Dumping>};
+
 Registry test_registry() {
   Registry registry;
   for (const NodeDescriptor* d : {&source_descriptor, &add_descriptor, &accumulate_descriptor, &sink_descriptor,
-                                  &fail_descriptor, &text_descriptor, &pair_descriptor})
+                                  &fail_descriptor, &text_descriptor, &pair_descriptor, &dumping_descriptor})
     registry.add(*d);
   return registry;
 }
 
-Pipeline load_text(const std::string& yaml, Diagnostics& diagnostics) {
+Pipeline load_text(const std::string& yaml, Diagnostics& diagnostics, OutputFiles* files = nullptr) {
   static Registry registry = test_registry();
   PipelineLoader loader(registry);
   Pipeline pipeline = loader.parse_text(yaml, "test.yaml", diagnostics);
@@ -198,7 +226,7 @@ Pipeline load_text(const std::string& yaml, Diagnostics& diagnostics) {
   loader.apply_parameters(pipeline, {}, diagnostics);
   loader.link(pipeline, diagnostics);
   loader.validate(pipeline, diagnostics);
-  if (diagnostics.empty()) loader.instantiate(pipeline, nullptr, diagnostics);
+  if (diagnostics.empty()) loader.instantiate(pipeline, files, diagnostics);
   return pipeline;
 }
 
@@ -277,6 +305,59 @@ edges:
   EXPECT_EQ(ran, 1);
   EXPECT_EQ(cached, 7);
   for (const auto& [frame, value] : sink_values["out"]) EXPECT_DOUBLE_EQ(value, 7);
+}
+
+std::string file_bytes(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+TEST(Graph, TheFrameworkWritesDumpsOfCachedFramesToo) {
+  const std::filesystem::path directory = std::filesystem::temp_directory_path() / fmt::format("r2m-dumps-{}", ::getpid());
+  std::filesystem::remove_all(directory);
+  OutputFiles files(directory, DumpOptions{.aux = true, .maps = true});
+  Diagnostics diagnostics;
+  Pipeline pipeline = load_text(R"(
+frames: 4
+nodes:
+  x: {type: test_source, constant: true}
+  dump: {type: test_dumping}
+  out: {type: test_sink}
+edges:
+  - x -> dump
+  - dump -> out
+)", diagnostics, &files);
+  ASSERT_TRUE(diagnostics.empty()) << diagnostics.format();
+  const RunResult result = run_pipeline(pipeline, RunOptions{});
+  ASSERT_FALSE(result.failure) << result.failure->format();
+  int cached = 0;
+  for (const ExecutionRecord& r : result.profile->records())
+    if (result.profile->nodes()[r.node].name == "dump" && r.cached) ++cached;
+  EXPECT_EQ(cached, 3);
+  const std::string pfm = file_bytes(directory / "aux" / "0000_value.pfm");
+  const std::string png = file_bytes(directory / "maps" / "0000_value.png");
+  EXPECT_EQ(pfm, "Pf\n1 1\n-1.0\n" + std::string("\x00\x00\xe0\x40", 4));  // 7.0f, little-endian
+  ASSERT_FALSE(png.empty());
+  for (int frame = 1; frame < 4; ++frame) {
+    EXPECT_EQ(file_bytes(directory / "aux" / fmt::format("{:04d}_value.pfm", frame)), pfm) << "frame " << frame;
+    EXPECT_EQ(file_bytes(directory / "maps" / fmt::format("{:04d}_value.png", frame)), png) << "frame " << frame;
+  }
+  std::filesystem::remove_all(directory);
+}
+
+TEST(Graph, ADumpNodesDidNotDeclareIsANodeBug) {
+  const NodeDescriptor descriptor{.type_name = "test_undeclared",
+                                  .doc = "dumps what it did not declare",
+                                  .create = [](const NodeSetup&) -> std::unique_ptr<Node> {
+                                    struct Undeclared : Node {
+                                      void process(Context& context) override {
+                                        context.dump(DumpKind::aux, "nothing", 1, 1, 1, {0.0f});
+                                      }
+                                    };
+                                    return std::make_unique<Undeclared>();
+                                  }};
+  NodeHarness harness(descriptor);
+  EXPECT_THROW(harness.run(0), std::logic_error);
 }
 
 TEST(Graph, ScheduledParameterChangeRerunsNode) {

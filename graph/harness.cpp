@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 
+#include "graph/output_files.h"
 #include "graph/pipeline.h"
 
 namespace r2m::graph {
@@ -44,6 +45,7 @@ void NodeHarness::run(int frame) {
   for (std::size_t i = 0; i < inputs.size(); ++i)
     if (auto it = inputs_.find(std::string(inputs[i].name)); it != inputs_.end()) context.inputs_[i] = it->second;
   node_->process(context);
+  if (!context.dumps_.empty()) write_dumps(*setup_.files, frame, context.dumps_);
   outputs_.clear();
   const auto& outputs = setup_.descriptor->outputs;
   for (std::size_t i = 0; i < outputs.size(); ++i)

@@ -74,4 +74,34 @@ void Context::frame_stat(std::string_view name, std::string value, std::optional
   frame_stats_.push_back({display_frame.value_or(frame_), std::string(name), std::move(value)});
 }
 
+namespace {
+const DumpSpec& declared_dump(const NodeDescriptor& descriptor, DumpKind kind, std::string_view name) {
+  const DumpSpec* spec = descriptor.find_dump(kind, name);
+  if (!spec) throw std::logic_error(fmt::format("node type '{}' declares no such dump '{}'", descriptor.type_name, name));
+  return *spec;
+}
+}  // namespace
+
+bool Context::dump_wanted(DumpKind kind, std::string_view name) const {
+  return dump_enabled(setup_->files, declared_dump(*setup_->descriptor, kind, name).kind);
+}
+
+void Context::dump(DumpKind kind, std::string_view name, int width, int height, int channels,
+                   std::vector<float> floats) {
+  const DumpSpec& spec = declared_dump(*setup_->descriptor, kind, name);
+  if (kind != DumpKind::aux || (channels != 1 && channels != 3) ||
+      floats.size() != static_cast<std::size_t>(width) * height * channels)
+    throw std::logic_error(fmt::format("dump '{}' given the wrong kind or size of image", name));
+  if (!dump_enabled(setup_->files, kind)) return;
+  dumps_.push_back({&spec, width, height, channels, std::move(floats), {}});
+}
+
+void Context::dump(DumpKind kind, std::string_view name, int width, int height, std::vector<std::uint8_t> rgb) {
+  const DumpSpec& spec = declared_dump(*setup_->descriptor, kind, name);
+  if (kind == DumpKind::aux || rgb.size() != static_cast<std::size_t>(width) * height * 3)
+    throw std::logic_error(fmt::format("dump '{}' given the wrong kind or size of image", name));
+  if (!dump_enabled(setup_->files, kind)) return;
+  dumps_.push_back({&spec, width, height, 3, {}, std::move(rgb)});
+}
+
 }  // namespace r2m::graph

@@ -66,7 +66,6 @@ class Context {
   const PipelineInfo& pipeline() const { return *setup_->pipeline; }
   const NodeSetup& setup() const { return *setup_; }
   const ParameterSet& parameters() const { return setup_->parameters; }
-  OutputFiles* files() const { return setup_->files; }
   // The rows a node that renders by band must compute this frame (every row unless the
   // run is distributed); the framework fills in the others. Whole macroblock rows.
   const RowBand& band() const { return band_; }
@@ -100,6 +99,13 @@ class Context {
   void frame_stat(std::string_view name, double value, std::optional<int> display_frame = {});
   void frame_stat(std::string_view name, std::string value, std::optional<int> display_frame = {});
 
+  // Dumps (graph/dumps.h): whether the run writes the declared dump, so a node computes it
+  // only then, and the image itself, which the framework writes. Rows top-down: `floats` holds
+  // width * height * channels values (an aux dump), `rgb` width * height * 3 (a map or frame).
+  bool dump_wanted(DumpKind kind, std::string_view name) const;
+  void dump(DumpKind kind, std::string_view name, int width, int height, int channels, std::vector<float> floats);
+  void dump(DumpKind kind, std::string_view name, int width, int height, std::vector<std::uint8_t> rgb);
+
   struct FrameStat {
     int frame;
     std::string name;
@@ -123,6 +129,7 @@ class Context {
   std::vector<bool> output_set_;
   std::vector<std::pair<std::string, double>> counters_;
   std::vector<FrameStat> frame_stats_;
+  std::vector<DumpImage> dumps_;
   RowBand band_;
 };
 

@@ -92,9 +92,9 @@ double mean_from(const std::vector<double>& values, std::size_t skip);
 
 double psnr_from_mse(double mean_squared_error);
 
-// folder/NNNN<suffix> for the frame, or for the latest earlier frame that has one: a node
-// whose inputs did not change is not run again (its outputs are reused), so it writes no
-// dump for that frame, and the earlier dump is the frame's.
+// folder/NNNN<suffix> for the frame, or for the latest earlier frame that has one: an older
+// r2m wrote no dumps of the frames it skipped as cached (their outputs reused), and there the
+// earlier dump is the frame's.
 std::filesystem::path dump_file(const std::filesystem::path& folder, int frame, const std::string& suffix);  // peak 255, capped at 100 dB
 
 }  // namespace r2m::app

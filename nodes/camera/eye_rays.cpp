@@ -76,15 +76,16 @@ class EyeRays : public graph::Node {
   bool renders_by_band() const override { return true; }
 
  private:
-  void dump(const graph::Context& context, const GBuffer& gbuffer, const GBufferMotion& motion) const {
-    const graph::OutputFiles* files = context.files();
-    if (!files || !files->options().aux) return;
+  void dump(graph::Context& context, const GBuffer& gbuffer, const GBufferMotion& motion) const {
+    if (!context.dump_wanted(graph::DumpKind::aux, "depth")) return;  // the three go together
     const int w = gbuffer.width, h = gbuffer.height;
     std::vector<float> depth(gbuffer.pixel_count());
     for (std::size_t i = 0; i < depth.size(); ++i)
       depth[i] = std::isfinite(gbuffer.view_depth[i]) ? gbuffer.view_depth[i] : 0.0f;
-    files->write_aux(context.frame(), "depth", w, h, 1, depth.data());
-    files->write_aux(context.frame(), "normal", w, h, 3, &gbuffer.shading_normal[0].x);
+    context.dump(graph::DumpKind::aux, "depth", w, h, 1, std::move(depth));
+    const float* normals = &gbuffer.shading_normal[0].x;
+    context.dump(graph::DumpKind::aux, "normal", w, h, 3,
+                 std::vector<float>(normals, normals + 3 * gbuffer.pixel_count()));
     // Motion toward the previous frame, as DESIGN.md "Outputs" defines the dump.
     const MotionField field = motion.toward(context.frame() - 1, previous_motion_.get());
     std::vector<float> rgb(3 * field.dx.size());
@@ -93,7 +94,7 @@ class EyeRays : public graph::Node {
       rgb[3 * i + 1] = field.dy[i];
       rgb[3 * i + 2] = field.valid[i] ? 1.0f : 0.0f;
     }
-    files->write_aux(context.frame(), "motion", w, h, 3, rgb.data());
+    context.dump(graph::DumpKind::aux, "motion", w, h, 3, std::move(rgb));
   }
 
   double fps_;
@@ -120,6 +121,9 @@ const graph::NodeDescriptor& eye_rays_descriptor() {
                       .max = 1, .doc = "relative depth difference that still counts as the same surface in another frame"},
                      {.name = "specular_bounces", .kind = graph::ParamKind::integer, .default_value = "8", .min = 0,
                       .max = 64, .doc = "mirror and glass events an eye path follows before the diffuse shading"}},
+      .dumps = {{"depth", graph::DumpKind::aux, "view depth, 0 where no surface"},
+                {"normal", graph::DumpKind::aux, "shading normals"},
+                {"motion", graph::DumpKind::aux, "motion toward the previous frame: dx, dy, valid"}},
       .create = &graph::create_node<EyeRays>,
       .check =
           [](const graph::NodeSetup& setup, std::vector<graph::ParameterProblem>& problems) {

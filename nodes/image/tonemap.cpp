@@ -84,15 +84,18 @@ class Tonemap : public graph::Node {
       }
     });
 
-    if (const graph::OutputFiles* files = context.files()) {
-      files->write_aux(context.frame(), "radiance", width, height, 3, &radiance[0].x);
-      files->write_aux(context.frame(), "luminance", width, height, 1, display->luminance.data());
-      if (files->options().save_frames) {
-        std::vector<std::uint8_t> rgb(radiance.size() * 3);
-        for (std::size_t i = 0; i < encoded.size(); ++i)
-          for (int c = 0; c < 3; ++c) rgb[3 * i + c] = to_code(255.0f * encoded[i][c]);
-        files->write_frame(context.frame(), width, height, rgb.data());
-      }
+    if (context.dump_wanted(graph::DumpKind::aux, "radiance")) {
+      const float* channels = &radiance[0].x;
+      context.dump(graph::DumpKind::aux, "radiance", width, height, 3,
+                   std::vector<float>(channels, channels + 3 * radiance.size()));
+    }
+    if (context.dump_wanted(graph::DumpKind::aux, "luminance"))
+      context.dump(graph::DumpKind::aux, "luminance", width, height, 1, display->luminance);
+    if (context.dump_wanted(graph::DumpKind::frame, "frame")) {
+      std::vector<std::uint8_t> rgb(radiance.size() * 3);
+      for (std::size_t i = 0; i < encoded.size(); ++i)
+        for (int c = 0; c < 3; ++c) rgb[3 * i + c] = to_code(255.0f * encoded[i][c]);
+      context.dump(graph::DumpKind::frame, "frame", width, height, std::move(rgb));
     }
     context.output<DisplayFrame>("frame", std::move(display));
   }
@@ -115,6 +118,9 @@ const graph::NodeDescriptor& tonemap_descriptor() {
                       .max = 1e6, .doc = "linear scale before clipping"},
                      {.name = "gamma", .kind = graph::ParamKind::real, .default_value = "2.2", .min = 1, .max = 3,
                       .doc = "display encoding exponent"}},
+      .dumps = {{"radiance", graph::DumpKind::aux, "the summed linear radiance"},
+                {"luminance", graph::DumpKind::aux, "its linear luminance"},
+                {"frame", graph::DumpKind::frame, "the displayed frame"}},
       .create = &graph::create_node<Tonemap>};
   return descriptor;
 }

@@ -158,14 +158,12 @@ class DctThreshold : public graph::Node {
 
     context.counter("model_evaluated", evaluate ? 1.0 : 0.0);
     context.frame_stat("mean_relative_threshold", mean_relative_threshold(map->threshold, display->luminance));
-    if (const graph::OutputFiles* files = context.files()) {
-      if (evaluate) files->write_aux(context.frame(), "tolerance", width, height, 1, tolerance.data());
-      if (files->options().maps) {
-        std::vector<float> relative(pixels);
-        relative_threshold(map->threshold, display->luminance, relative);
-        const std::vector<std::uint8_t> rgb = false_colour(relative, map_range_);
-        files->write_map(context.frame(), "threshold", width, height, rgb.data());
-      }
+    if (evaluate && context.dump_wanted(graph::DumpKind::aux, "tolerance"))
+      context.dump(graph::DumpKind::aux, "tolerance", width, height, 1, std::move(tolerance));
+    if (context.dump_wanted(graph::DumpKind::map, "threshold")) {
+      std::vector<float> relative(pixels);
+      relative_threshold(map->threshold, display->luminance, relative);
+      context.dump(graph::DumpKind::map, "threshold", width, height, false_colour(relative, map_range_));
     }
     context.output<ThresholdMap>("map", std::move(map));
   }
@@ -255,6 +253,8 @@ const graph::NodeDescriptor& dct_threshold_descriptor() {
                       .max = 1e3, .doc = "relative threshold at the bottom of the false-colour map"},
                      {.name = "map_high", .kind = graph::ParamKind::real, .default_value = "1", .min = 1e-6,
                       .max = 1e3, .doc = "relative threshold at the top of the false-colour map (log scale)"}},
+      .dumps = {{"tolerance", graph::DumpKind::aux, "e of Eq. 4 before the blend, on frames that evaluate the model"},
+                {"threshold", graph::DumpKind::map, "ΔY / Y in false colour"}},
       .create = &graph::create_node<DctThreshold>,
       .check = &check_parameters};
   return descriptor;

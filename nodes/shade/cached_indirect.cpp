@@ -184,9 +184,8 @@ class CachedIndirect : public graph::Node {
     }
     context.counter("compensation_rays", static_cast<double>(compensation_rays));
 
-    const graph::OutputFiles* files = context.files();
     const std::vector<float> steering =
-        files && files->options().aux
+        context.dump_wanted(graph::DumpKind::aux, "threshold")
             ? steering_thresholds(thresholds, radiance->pixels, direct_pixels, relative_threshold_)
             : std::vector<float>{};
     publish_cut_statistics(context, published, dynamic_rays, *gbuffer, cut_sizes, steering,
@@ -303,6 +302,7 @@ const graph::NodeDescriptor& cached_indirect_descriptor() {
             .doc = "bias-compensation rays per pixel: the energy the clamp takes, path traced (0: off)"},
            {.name = "area_samples", .kind = graph::ParamKind::integer, .default_value = "64", .min = 1, .max = 4096,
             .doc = "emitter samples for the compensation's direct light, as direct_light's"}},
+      .dumps = cut_dumps(),
       .create = &graph::create_node<CachedIndirect>,
       .check = [](const graph::NodeSetup& setup, std::vector<graph::ParameterProblem>& problems) {
         if (setup.parameters.real("min_spacing") > setup.parameters.real("max_spacing"))

@@ -100,10 +100,10 @@ class LightcutConstant : public graph::Node {
                                    radiance->pixels, cut_sizes);
       frontiers_.remember(gbuffer, std::move(ratios));
     }
-    const graph::OutputFiles* files = context.files();
     const std::vector<float> steering =
-        files && files->options().aux ? steering_thresholds({}, radiance->pixels, direct_pixels, relative_threshold_)
-                                      : std::vector<float>{};
+        context.dump_wanted(graph::DumpKind::aux, "threshold")
+            ? steering_thresholds({}, radiance->pixels, direct_pixels, relative_threshold_)
+            : std::vector<float>{};
     publish_cut_statistics(context, statistics, dynamic_rays, *gbuffer, cut_sizes, steering,
                            static_cast<float>(max_cut_));
     context.output<image::RadianceImage>("radiance", std::move(radiance));
@@ -151,6 +151,7 @@ const graph::NodeDescriptor& lightcut_constant_descriptor() {
                       .max = 1, .doc = "distance clamp as a fraction of the scene diagonal"},
                      {.name = "shadow_bias", .kind = graph::ParamKind::real, .default_value = "1e-4", .min = 0,
                       .max = 0.1, .doc = "ray origin offset, fraction of the scene diagonal"}},
+      .dumps = cut_dumps(),
       .create = &graph::create_node<LightcutConstant>};
   return descriptor;
 }

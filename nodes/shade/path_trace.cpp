@@ -120,8 +120,8 @@ class PathTrace : public graph::Node {
     context.counter("rays", static_cast<double>(counts.rays));
     if (lit && lit_luminance > 0.0)
       context.counter("relative_noise", std::sqrt(lit_variance / lit) / (lit_luminance / lit));
-    if (const graph::OutputFiles* files = context.files())
-      files->write_aux(context.frame(), "variance", gbuffer->width, gbuffer->height, 1, variance.data());
+    if (context.dump_wanted(graph::DumpKind::aux, "variance"))
+      context.dump(graph::DumpKind::aux, "variance", gbuffer->width, gbuffer->height, 1, std::move(variance));
     context.output<image::RadianceImage>("radiance", std::move(radiance));
   }
 
@@ -158,6 +158,7 @@ const graph::NodeDescriptor& path_trace_descriptor() {
                       .max = 9007199254740992.0, .doc = "varies every pixel's random streams"}},
       // The accumulation spans frames: a frame whose inputs repeat still adds its paths.
       .stateful = true,
+      .dumps = {{"variance", graph::DumpKind::aux, "the variance of each pixel's mean"}},
       .create = &graph::create_node<PathTrace>};
   return descriptor;
 }

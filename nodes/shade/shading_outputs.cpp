@@ -48,16 +48,21 @@ void publish_cut_statistics(graph::Context& context, const ShadingStatistics& st
   context.counter("shadow_rays", static_cast<double>(statistics.shadow_rays + extra_shadow_rays));
   if (statistics.walks) context.counter("tree_walks", static_cast<double>(statistics.walks));
   context.frame_stat("mean_cut_size", statistics.mean_cut_size());
-  const graph::OutputFiles* files = context.files();
-  if (!files) return;
-  files->write_aux(context.frame(), "cutsize", gbuffer.width, gbuffer.height, 1, cut_sizes.data());
-  if (!thresholds.empty())
-    files->write_aux(context.frame(), "threshold", gbuffer.width, gbuffer.height, 1, thresholds.data());
-  if (files->options().maps) {
-    const std::vector<std::uint8_t> rgb = perceptual::false_colour(
-        cut_sizes, perceptual::ColourRange{1.0f, std::max(2.0f, cut_scale), true});
-    files->write_map(context.frame(), "cutsize", gbuffer.width, gbuffer.height, rgb.data());
-  }
+  if (context.dump_wanted(graph::DumpKind::aux, "cutsize"))
+    context.dump(graph::DumpKind::aux, "cutsize", gbuffer.width, gbuffer.height, 1,
+                 std::vector<float>(cut_sizes.begin(), cut_sizes.end()));
+  if (!thresholds.empty() && context.dump_wanted(graph::DumpKind::aux, "threshold"))
+    context.dump(graph::DumpKind::aux, "threshold", gbuffer.width, gbuffer.height, 1,
+                 std::vector<float>(thresholds.begin(), thresholds.end()));
+  if (context.dump_wanted(graph::DumpKind::map, "cutsize"))
+    context.dump(graph::DumpKind::map, "cutsize", gbuffer.width, gbuffer.height,
+                 perceptual::false_colour(cut_sizes, perceptual::ColourRange{1.0f, std::max(2.0f, cut_scale), true}));
+}
+
+std::vector<graph::DumpSpec> cut_dumps() {
+  return {{"cutsize", graph::DumpKind::aux, "each pixel's cut size"},
+          {"threshold", graph::DumpKind::aux, "the ΔY that steered each pixel's cut, the relative fallback applied"},
+          {"cutsize", graph::DumpKind::map, "cut sizes in false colour, logarithmic from 1 to max_cut"}};
 }
 
 std::uint64_t add_dynamic_vpls(const accel::AccelState& accel, const camera::GBuffer& gbuffer,

@@ -35,6 +35,8 @@ std::span<const glm::vec3> direct_radiance_of(const image::RadianceImage* direct
 void publish_cut_statistics(graph::Context& context, const ShadingStatistics& statistics,
                             std::uint64_t extra_shadow_rays, const camera::GBuffer& gbuffer,
                             std::span<const float> cut_sizes, std::span<const float> thresholds, float cut_scale);
+// The dumps publish_cut_statistics writes, for the descriptors of the nodes that call it.
+std::vector<graph::DumpSpec> cut_dumps();
 
 // VPLs on dynamic objects, summed per pixel of `rows` (plain instant radiosity, a shadow ray
 // each) and added to `radiance`; null or empty adds nothing. Returns the shadow rays cast.
