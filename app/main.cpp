@@ -44,11 +44,31 @@ std::string parameter_range(const graph::ParamSpec& p) {
   return fmt::format("{}..{}", p.min, p.max);
 }
 
+std::string_view dump_kind_name(graph::DumpKind kind) {
+  switch (kind) {
+    case graph::DumpKind::aux: return "--dump aux";
+    case graph::DumpKind::map: return "--dump maps";
+    case graph::DumpKind::frame: return "--save-frames";
+  }
+  return "";
+}
+
+std::string role_list(const graph::NodeDescriptor& d, std::string_view quote) {
+  std::string roles;
+  for (graph::Role role : d.roles)
+    roles += fmt::format("{}{}{}{}", roles.empty() ? "" : ", ", quote, graph::to_string(role), quote);
+  return roles;
+}
+
 void print_catalogue(const std::string& only, bool markdown) {
   for (const graph::NodeDescriptor* d : nodes::registry().all()) {
     if (!only.empty() && d->type_name != only) continue;
     if (markdown) {
       fmt::print("### `{}`\n\n{}{}\n\n", d->type_name, d->doc, d->side_effect ? " *(sink)*" : "");
+      if (!d->roles.empty()) fmt::print("Roles: {}.\n\n", role_list(*d, "`"));
+      for (const auto& dump : d->dumps)
+        fmt::print("- dump `{}` (`{}`): {}\n", dump.name, dump_kind_name(dump.kind), dump.doc);
+      if (!d->dumps.empty()) fmt::print("\n");
       fmt::print("| port | direction | type | doc |\n|---|---|---|---|\n");
       for (const auto& p : d->inputs)
         fmt::print("| `{}` | in{} | {} | {} |\n", p.name, p.accepts_delayed ? " (back-edge)" : p.optional ? " (optional)" : "",
@@ -63,6 +83,9 @@ void print_catalogue(const std::string& only, bool markdown) {
       fmt::print("\n");
     } else {
       fmt::print("{}{}\n  {}\n", d->type_name, d->side_effect ? "  [sink]" : "", d->doc);
+      if (!d->roles.empty()) fmt::print("  roles {}\n", role_list(*d, ""));
+      for (const auto& dump : d->dumps)
+        fmt::print("  dump {:<18} {:<16} {}\n", dump.name, dump_kind_name(dump.kind), dump.doc);
       for (const auto& p : d->inputs)
         fmt::print("  in   {:<18} {:<16} {}{}\n", p.name, p.type->name, p.doc,
                    p.accepts_delayed ? fmt::format(" [back-edge; frame 0: {}]", p.initial_doc)

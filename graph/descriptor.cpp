@@ -1,5 +1,7 @@
 #include "graph/descriptor.h"
 
+#include <algorithm>
+
 namespace r2m::graph {
 
 namespace {
@@ -19,5 +21,6 @@ const DumpSpec* NodeDescriptor::find_dump(DumpKind kind, std::string_view name) 
     if (dump.kind == kind && dump.name == name) return &dump;
   return nullptr;
 }
+bool NodeDescriptor::has_role(Role role) const { return std::find(roles.begin(), roles.end(), role) != roles.end(); }
 
 }  // namespace r2m::graph

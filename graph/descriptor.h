@@ -11,6 +11,7 @@
 #include "graph/dumps.h"
 #include "graph/parameters.h"
 #include "graph/payload.h"
+#include "graph/roles.h"
 
 namespace r2m::graph {
 
@@ -67,6 +68,8 @@ struct NodeDescriptor {
   // A node that keeps state from frame to frame (an encoder, a muxer) must see every frame,
   // so the executor never skips it even when its inputs repeat.
   bool stateful = false;
+  // What the node does for the programs that run it (graph/roles.h).
+  std::vector<Role> roles;
   // The images it can dump for inspection (graph/dumps.h); a name is unique within its kind.
   std::vector<DumpSpec> dumps;
   std::unique_ptr<Node> (*create)(const NodeSetup& setup) = nullptr;
@@ -82,6 +85,7 @@ struct NodeDescriptor {
   const PortSpec* find_output(std::string_view name) const;
   const ParamSpec* find_parameter(std::string_view name) const;
   const DumpSpec* find_dump(DumpKind kind, std::string_view name) const;
+  bool has_role(Role role) const;
 };
 
 }  // namespace r2m::graph

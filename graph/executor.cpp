@@ -196,6 +196,7 @@ class Executor {
         const auto begin = std::chrono::steady_clock::now();
         const std::int64_t band_cpu_begin_ns = Profile::thread_cpu_now_ns();
         instance.node->process(context);
+        const auto processed = std::chrono::steady_clock::now();
         if (band_state) {
           // The cost the bands are balanced by. With one worker thread the node's CPU time:
           // on a shared machine its wall time also counts the time others had the core, and
@@ -211,6 +212,8 @@ class Executor {
           if (!context.output_set_[p] && instance.setup.output_connected(descriptor.outputs[p].name))
             throw std::logic_error(fmt::format("produced no value on output '{}'", descriptor.outputs[p].name));
         if (!context.dumps_.empty()) write_dumps(*instance.setup.files, inputs.frame, context.dumps_);
+        if (options_.on_node_processed)
+          options_.on_node_processed(context, std::chrono::duration<double, std::milli>(processed - begin).count());
       } catch (const std::exception& e) {
         record_failure(node_index, inputs.frame, e.what());
         return {inputs.frame, nullptr, true};

@@ -35,6 +35,11 @@ struct RunOptions {
   // Bands of equal height, or shares of the cost each process measured on the frame
   // max_frames_in_flight before (the latest one every process has the figures of).
   bool balance_by_cost = true;
+  // Called on the node's worker right after each frame a node processed (not for frames it
+  // skipped as cached) with its context, inputs and outputs still readable, and the wall time
+  // of its process() in milliseconds: a live run's per-node measurements, since its profile is
+  // only complete when the run ends. It must be thread-safe: nodes run concurrently.
+  std::function<void(const Context&, double milliseconds)> on_node_processed;
 };
 
 struct RunFailure {

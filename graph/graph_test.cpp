@@ -210,15 +210,34 @@ const NodeDescriptor dumping_descriptor{.type_name = "test_dumping",
                                                   {"value", DumpKind::map, "the value as grey"}},
                                         .create = &create_node<Dumping>};
 
+// Emits the number of the TestNumber service the run provides.
+class ServiceSource : public Node {
+ public:
+  explicit ServiceSource(const NodeSetup& setup) : number_(setup.service<TestNumber>()) {
+    if (!number_) throw NodeError("no number provided");
+  }
+  void process(Context& context) override {
+    context.output("value", std::shared_ptr<const TestNumber>(number_), static_cast<std::uint64_t>(number_->value));
+  }
+  std::shared_ptr<TestNumber> number_;
+};
+
+const NodeDescriptor service_source_descriptor{.type_name = "test_service_source",
+                                               .doc = "emits the provided number",
+                                               .outputs = {port<TestNumber>("value", "the number")},
+                                               .create = &create_node<ServiceSource>};
+
 Registry test_registry() {
   Registry registry;
   for (const NodeDescriptor* d : {&source_descriptor, &add_descriptor, &accumulate_descriptor, &sink_descriptor,
-                                  &fail_descriptor, &text_descriptor, &pair_descriptor, &dumping_descriptor})
+                                  &fail_descriptor, &text_descriptor, &pair_descriptor, &dumping_descriptor,
+                                  &service_source_descriptor})
     registry.add(*d);
   return registry;
 }
 
-Pipeline load_text(const std::string& yaml, Diagnostics& diagnostics, OutputFiles* files = nullptr) {
+Pipeline load_text(const std::string& yaml, Diagnostics& diagnostics, OutputFiles* files = nullptr,
+                   const Services* services = nullptr) {
   static Registry registry = test_registry();
   PipelineLoader loader(registry);
   Pipeline pipeline = loader.parse_text(yaml, "test.yaml", diagnostics);
@@ -226,7 +245,7 @@ Pipeline load_text(const std::string& yaml, Diagnostics& diagnostics, OutputFile
   loader.apply_parameters(pipeline, {}, diagnostics);
   loader.link(pipeline, diagnostics);
   loader.validate(pipeline, diagnostics);
-  if (diagnostics.empty()) loader.instantiate(pipeline, files, diagnostics);
+  if (diagnostics.empty()) loader.instantiate(pipeline, files, diagnostics, services);
   return pipeline;
 }
 
@@ -358,6 +377,43 @@ TEST(Graph, ADumpNodesDidNotDeclareIsANodeBug) {
                                   }};
   NodeHarness harness(descriptor);
   EXPECT_THROW(harness.run(0), std::logic_error);
+}
+
+TEST(Graph, NodesFindTheServicesOfTheirRunAndTheHookSeesEachProcessedFrame) {
+  Services services;
+  services.provide(std::make_shared<TestNumber>(TestNumber{5}));
+  Diagnostics diagnostics;
+  const std::string yaml = R"(
+frames: 3
+nodes:
+  x: {type: test_service_source}
+  add: {type: test_add}
+  out: {type: test_sink}
+edges:
+  - x -> add.a
+  - add -> out
+)";
+  load_text(yaml, diagnostics);
+  EXPECT_NE(diagnostics.format().find("no number provided"), std::string::npos) << diagnostics.format();
+  Diagnostics with_services;
+  Pipeline pipeline = load_text(yaml, with_services, nullptr, &services);
+  ASSERT_TRUE(with_services.empty()) << with_services.format();
+  std::mutex mutex;
+  std::vector<std::pair<std::string, int>> processed;
+  RunOptions options;
+  options.on_node_processed = [&](const Context& context, double ms) {
+    EXPECT_GE(ms, 0.0);
+    std::lock_guard lock(mutex);
+    processed.emplace_back(context.setup().instance, context.frame());
+  };
+  const RunResult result = run_pipeline(pipeline, options);
+  ASSERT_FALSE(result.failure) << result.failure->format();
+  for (const auto& [frame, value] : sink_values["out"]) EXPECT_DOUBLE_EQ(value, 5);
+  std::sort(processed.begin(), processed.end());
+  // x is a source and runs every frame; add sees the same value and is cached after frame 0.
+  const std::vector<std::pair<std::string, int>> expected{{"add", 0}, {"out", 0}, {"out", 1}, {"out", 2},
+                                                          {"x", 0},   {"x", 1},   {"x", 2}};
+  EXPECT_EQ(processed, expected);
 }
 
 TEST(Graph, ScheduledParameterChangeRerunsNode) {

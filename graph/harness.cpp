@@ -11,7 +11,7 @@ namespace r2m::graph {
 
 NodeHarness::NodeHarness(const NodeDescriptor& descriptor, const std::map<std::string, std::string>& parameters,
                          PipelineInfo pipeline, OutputFiles* files,
-                         const std::vector<std::string>& unconnected_outputs)
+                         const std::vector<std::string>& unconnected_outputs, const Services* services)
     : pipeline_(std::move(pipeline)) {
   // The same parameter code path as a pipeline file: one node, no edges.
   std::string yaml = fmt::format("pipeline: harness\nnodes:\n  node:\n    type: {}\n", descriptor.type_name);
@@ -27,6 +27,7 @@ NodeHarness::NodeHarness(const NodeDescriptor& descriptor, const std::map<std::s
   setup_ = std::move(parsed.nodes.front().setup);
   setup_.pipeline = &pipeline_;
   setup_.files = files;
+  setup_.services = services;
   for (const PortSpec& port : descriptor.inputs) setup_.connected_inputs.emplace_back(port.name);
   for (const PortSpec& port : descriptor.outputs)
     if (std::find(unconnected_outputs.begin(), unconnected_outputs.end(), port.name) == unconnected_outputs.end())

@@ -16,7 +16,7 @@ class NodeHarness {
   // Every port counts as connected but the outputs named in `unconnected_outputs`.
   NodeHarness(const NodeDescriptor& descriptor, const std::map<std::string, std::string>& parameters = {},
               PipelineInfo pipeline = {}, OutputFiles* files = nullptr,
-              const std::vector<std::string>& unconnected_outputs = {});
+              const std::vector<std::string>& unconnected_outputs = {}, const Services* services = nullptr);
 
   template <class T>
   void set_input(const std::string& port, std::shared_ptr<const T> value, std::uint64_t version = 0) {

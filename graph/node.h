@@ -20,6 +20,7 @@
 #include "graph/output_files.h"
 #include "graph/parameters.h"
 #include "graph/payload.h"
+#include "graph/services.h"
 
 namespace r2m::graph {
 
@@ -44,11 +45,17 @@ struct NodeSetup {
   ParameterSet parameters;
   const PipelineInfo* pipeline = nullptr;
   OutputFiles* files = nullptr;  // may be null in tests
+  const Services* services = nullptr;  // the host's objects for this run; may be null
   std::vector<std::string> connected_inputs;
   std::vector<std::string> connected_outputs;
 
   bool input_connected(std::string_view port) const;
   bool output_connected(std::string_view port) const;
+  // A host object provided for this run (graph/services.h); null when there is none.
+  template <class T>
+  std::shared_ptr<T> service() const {
+    return services ? services->find<T>() : nullptr;
+  }
 };
 
 // A node failure; the executor adds the node's name and frame.

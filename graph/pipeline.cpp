@@ -719,7 +719,8 @@ void PipelineLoader::check_inputs(Pipeline& pipeline, Diagnostics& diagnostics) 
 
 // ---------------------------------------------------------------- stage 6: instantiate
 
-void PipelineLoader::instantiate(Pipeline& pipeline, OutputFiles* files, Diagnostics& diagnostics) const {
+void PipelineLoader::instantiate(Pipeline& pipeline, OutputFiles* files, Diagnostics& diagnostics,
+                                 const Services* services) const {
   const int n = static_cast<int>(pipeline.nodes.size());
   // Keep what reaches a sink, following edges backwards (delayed ones too: a threshold
   // map that only feeds the next frame's shading still matters).
@@ -751,6 +752,7 @@ void PipelineLoader::instantiate(Pipeline& pipeline, OutputFiles* files, Diagnos
   for (NodeInstance& node : pipeline.nodes) {
     if (node.pruned) continue;
     node.setup.files = files;
+    node.setup.services = services;
     try {
       node.node = node.descriptor->create(node.setup);
     } catch (const std::exception& e) {

@@ -98,8 +98,10 @@ class PipelineLoader {
   // read when created (NodeDescriptor::check_inputs), reported as instantiate reports them.
   void check_inputs(Pipeline& pipeline, Diagnostics& diagnostics) const;
   // Stage 6: prune nodes that reach no sink, then create the Node objects. Errors raised
-  // by node constructors (a scene file that does not parse, ...) become diagnostics.
-  void instantiate(Pipeline& pipeline, OutputFiles* files, Diagnostics& diagnostics) const;
+  // by node constructors (a scene file that does not parse, ...) become diagnostics. The
+  // nodes find `services` (which must outlive them) in their setup.
+  void instantiate(Pipeline& pipeline, OutputFiles* files, Diagnostics& diagnostics,
+                   const Services* services = nullptr) const;
 
   // Stages 1-5 (and 6 when `files` is given or `instantiate_nodes`): throws PipelineError.
   Pipeline load(const std::filesystem::path& path, const std::vector<ParameterOverride>& overrides,

@@ -1,5 +1,5 @@
 # cornell-box-stream: the coupled Cornell box for `r2m serve`, one session per browser.
-# The camera is the client's (scene_source's camera_feed, set per session). mpeg_encode codes
+# The camera is the client's (the server's camera feed, one per session). mpeg_encode codes
 # MPEG-1 I/P pictures (closed GOPs of 15, so a decoder whose IDCT differs from ours drifts for
 # at most 14 P-pictures; JSMpeg's drift is measured in tests/serve) at the CBR target that the
 # client's measured bandwidth sets (stream_bitrate, live). Its DCT and the qscale its rate
@@ -14,8 +14,7 @@
 # acknowledgements, within the frames and bits in flight the server allows (at most 6 frames).
 # qscale_step 2: the qscale moves by at most two codes a picture as the target follows the
 # network, so the quality does not pump.
-# `frames` is ignored: a session runs until its client leaves. The channel and feed names
-# are placeholders the server replaces.
+# `frames` is ignored: a session runs until its client leaves.
 pipeline: cornell-box-stream
 scene: ../scenes/cornell-box.yaml
 frames: 60
@@ -35,7 +34,7 @@ nodes:
   frame:     {type: tonemap, exposure: 1.0, gamma: 2.2}
   rate:      {type: stream_bitrate, bitrate: 2e6, min_bitrate: 5e4}
   encode:    {type: mpeg_encode, standard: mpeg1, bitrate: 2e6, vbv_buffer: 1e6, qscale_step: 2, gop: {n: 15, m: 1, closed: true}}
-  out:       {type: stream_sink, channel: unwired, max_in_flight: 6}
+  out:       {type: stream_sink, max_in_flight: 6}
 edges:
   - scene -> accel
   - accel -> eye, direct, photons, indirect

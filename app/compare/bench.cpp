@@ -66,8 +66,7 @@ std::string fmt_number(double value, int decimals) {
 
 // Mean time per frame from frame `skip` on, a cached frame counting as 0 ms (it cost nothing):
 // a static scene's lighting then shows as 0 per frame, its one-off cost in first_frame_ms.
-double steady_node_ms(const RunMeasurement& run, const std::string& type, std::size_t skip) {
-  const NodeTiming* node = run.node_of_type(type);
+double steady_ms(const NodeTiming* node, std::size_t skip) {
   if (!node) return not_measured;
   std::vector<double> per_frame = node->frame_ms;
   for (double& ms : per_frame)
@@ -84,15 +83,24 @@ double first_frame_ms(const RunMeasurement& run, std::initializer_list<const cha
   return sum;
 }
 
-// Sum over the node types present (a stage may be one or several nodes).
-double stage_ms(const RunMeasurement& run, std::initializer_list<const char*> types, std::size_t skip) {
+// Sum over the nodes present (a stage may be one or several nodes).
+double sum_ms(const std::vector<const NodeTiming*>& nodes, std::size_t skip) {
   double sum = 0;
   bool any = false;
-  for (const char* type : types) {
-    const double ms = steady_node_ms(run, type, skip);
+  for (const NodeTiming* node : nodes) {
+    const double ms = steady_ms(node, skip);
     if (std::isfinite(ms)) sum += ms, any = true;
   }
   return any ? sum : not_measured;
+}
+double stage_ms(const RunMeasurement& run, std::initializer_list<const char*> types, std::size_t skip) {
+  std::vector<const NodeTiming*> nodes;
+  for (const char* type : types) nodes.push_back(run.node_of_type(type));
+  return sum_ms(nodes, skip);
+}
+// The paper's T_LC: the lightcut shaders' time.
+double lightcut_ms(const RunMeasurement& run, std::size_t skip) {
+  return sum_ms(run.nodes_with_role(graph::Role::lightcut_shader), skip);
 }
 
 double counter_mean(const RunMeasurement& run, const std::string& type, const std::string& counter) {
@@ -172,19 +180,19 @@ bool paper_table_scene(const BenchOptions& options, const std::string& scene, co
              reference_file.filename().string());
   fmt::print("  {:<7} {:>6} {:>8} {:>7} {:>8} {:>9} {:>9} {:>8} {:>9} {:>9} {:>8}\n", "", "qscale", "dY/Y",
              "swaps", "cut/VPL", "T_light", "T_direct", "T_eye", "T_LC", "frame", "LC-only");
-  const double reference_lightcut = steady_node_ms(reference, "lightcut_constant", scale.skip);
+  const double reference_lightcut = lightcut_ms(reference, scale.skip);
   auto our_row = [&](const RunMeasurement& r, int qscale, double speedup) {
     const double cut = mean_from(r.frame_cut_size, scale.skip);
-    const double threshold = r.node_of_type("dct_threshold") ? mean_from(r.frame_relative_threshold, 0)
-                                                              : r.mean_relative_threshold;
+    const bool threshold_map = !r.nodes_with_role(graph::Role::threshold_map).empty();
+    const double threshold = threshold_map ? mean_from(r.frame_relative_threshold, 0) : r.mean_relative_threshold;
     print_table_row("ours", qscale, threshold, swaps_per_frame(r) / std::max(1.0, anchors - 1), cut / anchors,
                     stage_ms(r, {"photon_trace", "light_tree_update"}, scale.skip),
                     stage_ms(r, {"direct_light"}, scale.skip), stage_ms(r, {"eye_rays"}, scale.skip),
-                    stage_ms(r, {"cached_indirect", "lightcut_constant"}, scale.skip),
+                    lightcut_ms(r, scale.skip),
                     r.frame_ms, speedup, "ms");
   };
   for (int i = 0; i < 2; ++i) {
-    our_row(ours[i], qscales[i], reference_lightcut / steady_node_ms(per_pixel[i], "cached_indirect", scale.skip));
+    our_row(ours[i], qscales[i], reference_lightcut / lightcut_ms(per_pixel[i], scale.skip));
     for (const PaperRow& p : paper_table)
       if (p.scene == scene && p.qscale == qscales[i])
         print_table_row("paper", p.qscale, p.relative_threshold, p.tree_changes, p.cut_fraction, p.t_light, p.t_gpu,
@@ -198,7 +206,7 @@ bool paper_table_scene(const BenchOptions& options, const std::string& scene, co
   for (int i = 0; i < 2; ++i)
     fmt::print("  per-pixel lightcuts at qscale {}: cut {} of the VPLs, {} ms against the reference's {} ms\n",
                qscales[i], fmt_percent(mean_from(per_pixel[i].frame_cut_size, scale.skip) / anchors),
-               fmt_number(steady_node_ms(per_pixel[i], "cached_indirect", scale.skip), 2),
+               fmt_number(lightcut_ms(per_pixel[i], scale.skip), 2),
                fmt_number(reference_lightcut, 2));
   fmt::print("  threshold computation (dct_threshold + reproject): {} ms per frame (paper: 0.2 s)\n",
              fmt_number(stage_ms(ours[0], {"dct_threshold", "reproject"}, scale.skip), 2));

@@ -77,7 +77,7 @@ std::filesystem::path default_groundtruth(const std::filesystem::path& pipeline)
 }
 
 std::string encoder_instance(const std::filesystem::path& pipeline) {
-  return find_instance_of_type(pipeline, {"mpeg_encode", "ffmpeg_encode"});
+  return find_instance_with_role(pipeline, graph::Role::encoder);
 }
 
 namespace {

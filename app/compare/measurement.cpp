@@ -9,6 +9,7 @@
 
 #include "app/compare/image_files.h"
 #include "graph/output_files.h"
+#include "nodes/all_nodes.h"
 #include "nodes/sink/video_decoder.h"
 
 namespace r2m::app {
@@ -72,6 +73,14 @@ const NodeTiming* RunMeasurement::node_of_type(const std::string& type) const {
   for (const NodeTiming& n : nodes)
     if (n.type == type) return &n;
   return nullptr;
+}
+
+std::vector<const NodeTiming*> RunMeasurement::nodes_with_role(graph::Role role) const {
+  std::vector<const NodeTiming*> found;
+  for (const NodeTiming& n : nodes)
+    if (const graph::NodeDescriptor* descriptor = nodes::registry().find(n.type); descriptor && descriptor->has_role(role))
+      found.push_back(&n);
+  return found;
 }
 
 double mean_from(const std::vector<double>& values, std::size_t skip) {

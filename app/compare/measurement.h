@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "graph/roles.h"
+
 namespace r2m::app {
 
 inline constexpr double not_measured = std::numeric_limits<double>::quiet_NaN();
@@ -76,6 +78,8 @@ struct RunMeasurement {
 
   const NodeTiming* node(const std::string& name) const;
   const NodeTiming* node_of_type(const std::string& type) const;
+  // The nodes whose type (as the registry describes it) has this role.
+  std::vector<const NodeTiming*> nodes_with_role(graph::Role role) const;
 };
 
 // Reads a run directory's stats.json (and the threshold PFMs when dct_threshold gave no

@@ -204,13 +204,15 @@ RunOutcome run_pipeline_request(const RunRequest& request) {
   return outcome;
 }
 
-std::string find_instance_of_type(const std::filesystem::path& file, const std::vector<std::string>& types) {
+std::string find_instance_with_role(const std::filesystem::path& file, graph::Role role) {
   graph::PipelineLoader loader(nodes::registry());
   graph::Diagnostics diagnostics;
-  const graph::Pipeline pipeline = loader.parse_file(file, diagnostics);
+  graph::Pipeline pipeline = loader.parse_file(file, diagnostics);
+  if (!diagnostics.empty()) throw graph::PipelineError(std::move(diagnostics));
+  loader.create(pipeline, diagnostics);
   if (!diagnostics.empty()) throw graph::PipelineError(std::move(diagnostics));
   for (const graph::NodeInstance& node : pipeline.nodes)
-    if (std::find(types.begin(), types.end(), node.type) != types.end()) return node.name;
+    if (node.descriptor->has_role(role)) return node.name;
   return "";
 }
 

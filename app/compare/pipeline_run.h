@@ -68,8 +68,9 @@ struct RunOutcome {
 // (and printed unless quiet) rather than thrown, as `r2m run` exits 1 for it.
 RunOutcome run_pipeline_request(const RunRequest& request);
 
-// The instance name of the first node of one of these types ("encode" for mpeg_encode), or
-// "" when the pipeline has none. Parses the file only (no parameters, no scene).
-std::string find_instance_of_type(const std::filesystem::path& file, const std::vector<std::string>& types);
+// The instance name of the first node with this role ("encode" for the encoder), or "" when
+// the pipeline has none. Reads the file and resolves its node types only (no parameters, no
+// scene).
+std::string find_instance_with_role(const std::filesystem::path& file, graph::Role role);
 
 }  // namespace r2m::app

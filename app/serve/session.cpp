@@ -61,42 +61,25 @@ struct LightcutTiming {
 
 namespace {
 
-// Wraps a lightcut node: times its process() (the framework's profile is not readable while a
-// live run goes on) and averages the threshold map it was given.
-class TimedNode : public graph::Node {
- public:
-  TimedNode(std::unique_ptr<graph::Node> inner, std::shared_ptr<LightcutTiming> timing)
-      : inner_(std::move(inner)), timing_(std::move(timing)) {}
-
-  void process(graph::Context& context) override {
-    const Clock::time_point begin = Clock::now();
-    inner_->process(context);
-    const double ms = milliseconds(Clock::now() - begin);
-    double mean_threshold = -1;
-    if (context.setup().input_connected("threshold"))
-      if (const auto map = context.input<perceptual::ThresholdMap>("threshold")) {
-        double sum = 0;
-        std::size_t counted = 0;
-        for (std::size_t i = 0; i < map->threshold.size(); ++i)
-          if (map->holds(i)) {
-            sum += map->threshold[i];
-            ++counted;
-          }
-        if (counted) mean_threshold = sum / static_cast<double>(counted);
-      }
-    timing_->add(context.frame(), ms, mean_threshold);
-  }
-  void close() override { inner_->close(); }
-
- private:
-  std::unique_ptr<graph::Node> inner_;
-  std::shared_ptr<LightcutTiming> timing_;
-};
+// The mean threshold ΔY a lightcut shader was given this frame; -1 without a map.
+double mean_threshold_of(const graph::Context& context) {
+  if (!context.setup().input_connected("threshold")) return -1;
+  const auto map = context.input<perceptual::ThresholdMap>("threshold");
+  if (!map) return -1;
+  double sum = 0;
+  std::size_t counted = 0;
+  for (std::size_t i = 0; i < map->threshold.size(); ++i)
+    if (map->holds(i)) {
+      sum += map->threshold[i];
+      ++counted;
+    }
+  return counted ? sum / static_cast<double>(counted) : -1;
+}
 
 }  // namespace
 
 Session::Session(int id, const SessionSettings& settings, Sender send, Ended ended)
-    : id_(id), name_(fmt::format("session-{}", id)), settings_(settings), send_(std::move(send)), ended_(std::move(ended)) {
+    : id_(id), settings_(settings), send_(std::move(send)), ended_(std::move(ended)) {
   ++live_;
   graph::PipelineLoader loader(nodes::registry());
   graph::Diagnostics diagnostics;
@@ -109,36 +92,42 @@ Session::Session(int id, const SessionSettings& settings, Sender send, Ended end
   // The first target is the pipeline's (stream_bitrate's `bitrate`) at its resolution, scaled
   // by the pixels of the one served: a small stream should not start at a large one's rate.
   const double pixel_ratio = static_cast<double>(pipeline_.info.width) * pipeline_.info.height / std::max(1.0, pipeline_pixels);
+  loader.create(pipeline_, diagnostics);
+  // The pipeline's own values first, read by role: the session's overrides derive from them.
+  // Their problems are reported by the pass that applies the overrides.
+  graph::Diagnostics first_pass;
+  loader.apply_parameters(pipeline_, {}, first_pass);
   std::vector<graph::ParameterOverride> overrides;
-  int sinks = 0;
+  int sinks = 0, steerable = 0;
   for (const graph::NodeInstance& node : pipeline_.nodes) {
-    if (node.type == "scene_source") overrides.push_back({node.name, "camera_feed", name_});
-    if (node.type == "dct_threshold" && settings.display_gamma > 0)
+    if (!node.descriptor) continue;
+    const graph::NodeDescriptor& descriptor = *node.descriptor;
+    const graph::ParameterSet& parameters = node.setup.parameters;
+    auto constant = [&](const char* name) { return parameters.contains(name) && !parameters.value(name).is_scheduled(); };
+    if (descriptor.has_role(graph::Role::camera_steerable)) ++steerable;
+    if (descriptor.has_role(graph::Role::threshold_map) && settings.display_gamma > 0)
       overrides.push_back({node.name, "gamma", fmt::format("{}", settings.display_gamma)});
-    if (node.type == "mpeg_encode") {
+    if (descriptor.has_role(graph::Role::rate_controlled)) {
       // The starting CBR target and the VBV buffer are the pipeline's at its resolution; a
       // smaller stream gets them in proportion, so its buffer holds as many frames.
-      for (const auto& raw : node.raw_parameters)
-        if ((raw.name == "bitrate" || raw.name == "vbv_buffer") && raw.value.IsScalar())
-          overrides.push_back({node.name, raw.name, fmt::format("{}", raw.value.as<double>(0.0) * pixel_ratio)});
+      for (const char* name : {"bitrate", "vbv_buffer"})
+        if (constant(name)) overrides.push_back({node.name, name, fmt::format("{}", parameters.real(name) * pixel_ratio)});
     }
-    if (node.type == "stream_bitrate") {
-      overrides.push_back({node.name, "channel", name_});
-      for (const auto& raw : node.raw_parameters)
-        if (raw.name == "bitrate") bitrate_target_ = raw.value.as<double>(bitrate_target_);
-      bitrate_target_ *= pixel_ratio;
-    }
-    if (node.type == "stream_sink") {
-      overrides.push_back({node.name, "channel", name_});
+    if (descriptor.has_role(graph::Role::stream_rate) && constant("bitrate"))
+      bitrate_target_ = parameters.real("bitrate") * pixel_ratio;
+    if (descriptor.has_role(graph::Role::stream_sink)) {
       ++sinks;
-      for (const auto& raw : node.raw_parameters)
-        if (raw.name == "max_in_flight") max_in_flight_ = raw.value.as<int>(max_in_flight_);
+      if (constant("max_in_flight")) max_in_flight_ = static_cast<int>(parameters.integer("max_in_flight"));
     }
   }
   if (sinks != 1)
     diagnostics.error({settings.pipeline.string(), 0, 0},
-                      fmt::format("a streaming pipeline needs exactly one stream_sink node, this one has {}", sinks));
-  loader.create(pipeline_, diagnostics);
+                      fmt::format("a streaming pipeline needs exactly one stream sink (such as stream_sink), this one "
+                                  "has {}",
+                                  sinks));
+  if (steerable == 0)
+    spdlog::warn("{}: no node takes the client's camera (such as scene_source); the view will not move",
+                 settings.pipeline.string());
   loader.apply_parameters(pipeline_, overrides, diagnostics);
   loader.link(pipeline_, diagnostics);
   loader.validate(pipeline_, diagnostics);
@@ -157,18 +146,14 @@ Session::Session(int id, const SessionSettings& settings, Sender send, Ended end
   channel_->set_consumer([this](std::vector<std::uint8_t> bytes, const sink::StreamFrameReport& report) {
     on_frame(std::move(bytes), report);
   });
-  scene::CameraFeed::publish(name_, feed_);
-  sink::StreamChannel::publish(name_, channel_);
-  try {
-    graph::Diagnostics instantiate_diagnostics;
-    loader.instantiate(pipeline_, nullptr, instantiate_diagnostics);
-    if (!instantiate_diagnostics.empty()) throw graph::PipelineError(std::move(instantiate_diagnostics));
-    time_lightcut_nodes();
-  } catch (...) {
-    scene::CameraFeed::withdraw(name_);
-    sink::StreamChannel::withdraw(name_);
+  services_.provide(feed_);
+  services_.provide(channel_);
+  lightcut_timing_ = std::make_shared<LightcutTiming>();
+  graph::Diagnostics instantiate_diagnostics;
+  loader.instantiate(pipeline_, nullptr, instantiate_diagnostics, &services_);
+  if (!instantiate_diagnostics.empty()) {
     --live_;
-    throw;
+    throw graph::PipelineError(std::move(instantiate_diagnostics));
   }
   if (settings.display_gamma > 0) display_gamma_ = settings.display_gamma;
   LinkSettings link;
@@ -189,17 +174,8 @@ Session::Session(int id, const SessionSettings& settings, Sender send, Ended end
         false);
 }
 
-void Session::time_lightcut_nodes() {
-  lightcut_timing_ = std::make_shared<LightcutTiming>();
-  for (graph::NodeInstance& node : pipeline_.nodes)
-    if (node.node && (node.type == "cached_indirect" || node.type == "lightcut_constant"))
-      node.node = std::make_unique<TimedNode>(std::move(node.node), lightcut_timing_);
-}
-
 Session::~Session() {
   stop();
-  scene::CameraFeed::withdraw(name_);
-  sink::StreamChannel::withdraw(name_);
   --live_;
 }
 
@@ -209,9 +185,12 @@ void Session::run() {
   graph::RunOptions options;
   options.threads = settings_.threads;
   options.profile_window_frames = 300;
+  // The lightcut shaders' time and the mean threshold they stopped at, for the page.
+  options.on_node_processed = [timing = lightcut_timing_](const graph::Context& context, double ms) {
+    if (context.setup().descriptor->has_role(graph::Role::lightcut_shader))
+      timing->add(context.frame(), ms, mean_threshold_of(context));
+  };
   graph::RunResult result = graph::run_pipeline(pipeline_, options);
-  for (graph::NodeInstance& node : pipeline_.nodes)
-    if (node.node) node.node->close();
   spdlog::info("session {} ended after {} frames", id_, frames_sent_.load());
   // The client did not leave: the pipeline failed (or ran out of frames). The page must hear
   // it and be disconnected, so that it says so and reconnects, and the slot is freed.

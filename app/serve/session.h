@@ -4,12 +4,13 @@
 // threshold maps) over the process's shared scene (scene::shared_scene), run unbounded
 // (frames 0 .. 2^30) by graph::run_pipeline on the session's thread.
 //
-// Wiring per session, by parameter overrides before the pipeline is instantiated:
-//   every scene_source  camera_feed = "session-N"  (the CameraFeed this session steers)
-//   every stream_bitrate channel    = "session-N"  (reads the bitrate target every frame)
-//   every stream_sink   channel     = "session-N"  (delivers TS frames, paced by acks)
-//   every dct_threshold gamma       = the page's display gamma, when it sent one (?gamma=)
-//   every mpeg_encode   bitrate, vbv_buffer scaled by the served pixels over the pipeline's
+// Wiring per session: the session's CameraFeed (steered by the client) and StreamChannel (its
+// bitrate target, and the TS frames paced by acks) are services the nodes find in their setup
+// (graph/services.h): a camera-steerable scene source, a stream_rate node and the stream sink
+// use them. Nodes are found by role (graph/roles.h), never by type name, and adjusted by
+// parameter overrides before the pipeline is instantiated:
+//   every threshold_map node    gamma = the page's display gamma, when it sent one (?gamma=)
+//   every rate_controlled node  bitrate, vbv_buffer scaled by the served pixels over the pipeline's
 // so nothing in the pipeline knows about sockets.
 //
 // Bandwidth adaptation: the page acknowledges each frame it has decoded and shown; the
@@ -24,8 +25,9 @@
 // qscale, within its qscale_step of the last picture's, and the perceptual model turns a
 // coarser qscale into larger thresholds and smaller cuts.
 //
-// The session times its lightcut nodes (cached_indirect, lightcut_constant) by wrapping them
-// (TimedNode in session.cpp) and reads the mean threshold they were given, for the page.
+// The session times its lightcut shaders (the nodes with the lightcut_shader role) through the
+// run's per-node hook (RunOptions::on_node_processed) and reads the mean threshold they were
+// given, for the page.
 //
 // Client messages (JSON text, at most ServerLimits::max_message_bytes):
 //   {"type":"camera","op":"orbit"|"look","yaw":rad,"pitch":rad,"seq":n}
@@ -101,13 +103,12 @@ class Session {
   void adapt(std::chrono::steady_clock::time_point now);  // with mutex_ held
   int camera_sequence_at(std::chrono::steady_clock::time_point fixed) const;  // with mutex_ held
   bool within_rate_limit();
-  void time_lightcut_nodes();
 
   int id_;
-  std::string name_;
   SessionSettings settings_;
   Sender send_;
   Ended ended_;
+  graph::Services services_;  // the nodes' host objects; outlives them
   graph::Pipeline pipeline_;
   std::shared_ptr<scene::CameraFeed> feed_;
   std::shared_ptr<sink::StreamChannel> channel_;

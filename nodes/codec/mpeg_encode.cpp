@@ -266,6 +266,7 @@ const graph::NodeDescriptor& mpeg_encode_descriptor() {
                      {.name = "adaptive.gamma", .kind = graph::ParamKind::real, .default_value = "2", .min = 1,
                       .max = 3, .doc = "display gamma of the masking model's luminance masking (Eq. 1)"}},
       .stateful = true,
+      .roles = {graph::Role::encoder, graph::Role::rate_controlled},
       .create = &graph::create_node<MpegEncode>,
       .check = &check_settings};
   return descriptor;

@@ -253,6 +253,7 @@ const graph::NodeDescriptor& dct_threshold_descriptor() {
                       .max = 1e3, .doc = "relative threshold at the bottom of the false-colour map"},
                      {.name = "map_high", .kind = graph::ParamKind::real, .default_value = "1", .min = 1e-6,
                       .max = 1e3, .doc = "relative threshold at the top of the false-colour map (log scale)"}},
+      .roles = {graph::Role::threshold_map},
       .dumps = {{"tolerance", graph::DumpKind::aux, "e of Eq. 4 before the blend, on frames that evaluate the model"},
                 {"threshold", graph::DumpKind::map, "ΔY / Y in false colour"}},
       .create = &graph::create_node<DctThreshold>,

@@ -1,17 +1,6 @@
 #include "nodes/scene/camera_feed.h"
 
-#include <unordered_map>
-
 namespace r2m::scene {
-namespace {
-
-std::mutex registry_mutex;
-std::unordered_map<std::string, std::weak_ptr<CameraFeed>>& registry() {
-  static std::unordered_map<std::string, std::weak_ptr<CameraFeed>> feeds;
-  return feeds;
-}
-
-}  // namespace
 
 CameraFeed::CameraFeed(CameraState initial, int history_frames)
     : current_(initial), history_frames_(std::max(2, history_frames)) {}
@@ -57,22 +46,6 @@ std::uint64_t CameraFeed::content_hash(const CameraState& camera) {
     value *= 0x100000001b3ull;
   }
   return value;
-}
-
-void CameraFeed::publish(const std::string& name, std::shared_ptr<CameraFeed> feed) {
-  std::lock_guard lock(registry_mutex);
-  registry()[name] = feed;
-}
-
-void CameraFeed::withdraw(const std::string& name) {
-  std::lock_guard lock(registry_mutex);
-  registry().erase(name);
-}
-
-std::shared_ptr<CameraFeed> CameraFeed::find(const std::string& name) {
-  std::lock_guard lock(registry_mutex);
-  auto where = registry().find(name);
-  return where == registry().end() ? nullptr : where->second.lock();
 }
 
 }  // namespace r2m::scene

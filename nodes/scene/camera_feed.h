@@ -9,8 +9,8 @@
 // called by scene_source once per frame). A frame's recorded camera never changes afterwards,
 // which is what keeps a run deterministic given the recorded cameras.
 //
-// Feeds are found by name: the streaming server publishes one per session and passes its name
-// as scene_source's `camera_feed` parameter (a string, because a pipeline is built from YAML).
+// The streaming server makes one per session and provides it to the session's nodes as a
+// service (graph/services.h); scene_source uses it when it is there.
 #include <chrono>
 #include <cstdint>
 #include <map>
@@ -43,11 +43,6 @@ class CameraFeed {
 
   // The content hash of a camera, as SceneState::camera_version hashes it.
   static std::uint64_t content_hash(const CameraState& camera);
-
-  // Process-wide names.
-  static void publish(const std::string& name, std::shared_ptr<CameraFeed> feed);
-  static void withdraw(const std::string& name);
-  static std::shared_ptr<CameraFeed> find(const std::string& name);
 
  private:
   mutable std::mutex mutex_;

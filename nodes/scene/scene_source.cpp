@@ -9,16 +9,17 @@
 // |------------------|---------|---------|-------------|-----------------------------------------------------|
 // | time_offset      | real    | 0       | -1e6..1e6   | scene time of frame 0, seconds                      |
 // | missing_textures | choice  | error   | error, magenta | a texture file that cannot be read: fail, or magenta with a warning |
-// | camera_feed      | string  | ""      |             | name of a CameraFeed (camera_feed.h) steering the camera; "" follows the scene's path |
 //
 // Scenes are shared: every scene_source of the process that loads the same file with the same
 // options gets the same immutable Scene (a cache of weak references keyed by canonical path and
 // texture policy), so the sessions of a streaming server hold one copy; it is freed with the
 // last user.
 //
-// With a camera feed, each frame's camera is fixed when the frame starts (CameraFeed::fix), put
-// into the state (its camera_version and version re-hashed) and the feed travels with the
-// snapshot so that motion toward other frames uses their recorded cameras.
+// Camera-steerable: when the run provides a CameraFeed service (camera_feed.h; r2m serve does,
+// per session), it steers the camera instead of the scene's path. Each frame's camera is then
+// fixed when the frame starts (CameraFeed::fix), put into the state (its camera_version and
+// version re-hashed), and the feed travels with the snapshot so that motion toward other
+// frames uses their recorded cameras.
 //
 // Outputs: scene (scene). Counters: triangles.
 //
@@ -76,11 +77,7 @@ class SceneSource : public graph::Node {
   explicit SceneSource(const graph::NodeSetup& setup)
       : time_offset_(setup.parameters.real("time_offset")), fps_(setup.pipeline->fps) {
     scene_ = scene_of(setup);
-    const std::string& feed_name = setup.parameters.string("camera_feed");
-    if (!feed_name.empty()) {
-      feed_ = CameraFeed::find(feed_name);
-      if (!feed_) throw graph::NodeError("no camera feed named '" + feed_name + "' is published");
-    }
+    feed_ = setup.service<CameraFeed>();
   }
 
   void process(graph::Context& context) override {
@@ -119,10 +116,8 @@ const graph::NodeDescriptor& scene_source_descriptor() {
                       .max = 1e6, .doc = "scene time of frame 0, seconds"},
                      {.name = "missing_textures", .kind = graph::ParamKind::choice, .default_value = "error",
                       .choices = {"error", "magenta"},
-                      .doc = "a texture file that cannot be read: fail, or magenta with a warning"},
-                     {.name = "camera_feed", .kind = graph::ParamKind::string, .default_value = "\"\"",
-                      .doc = "name of a published CameraFeed steering the camera (r2m serve sets it); empty: the "
-                             "scene's camera path"}},
+                      .doc = "a texture file that cannot be read: fail, or magenta with a warning"}},
+      .roles = {graph::Role::camera_steerable},
       .create = &graph::create_node<SceneSource>,
       .check_inputs =
           [](const graph::NodeSetup& setup, std::vector<graph::ParameterProblem>& problems) {

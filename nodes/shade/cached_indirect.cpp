@@ -302,6 +302,7 @@ const graph::NodeDescriptor& cached_indirect_descriptor() {
             .doc = "bias-compensation rays per pixel: the energy the clamp takes, path traced (0: off)"},
            {.name = "area_samples", .kind = graph::ParamKind::integer, .default_value = "64", .min = 1, .max = 4096,
             .doc = "emitter samples for the compensation's direct light, as direct_light's"}},
+      .roles = {graph::Role::lightcut_shader},
       .dumps = cut_dumps(),
       .create = &graph::create_node<CachedIndirect>,
       .check = [](const graph::NodeSetup& setup, std::vector<graph::ParameterProblem>& problems) {

@@ -151,6 +151,7 @@ const graph::NodeDescriptor& lightcut_constant_descriptor() {
                       .max = 1, .doc = "distance clamp as a fraction of the scene diagonal"},
                      {.name = "shadow_bias", .kind = graph::ParamKind::real, .default_value = "1e-4", .min = 0,
                       .max = 0.1, .doc = "ray origin offset, fraction of the scene diagonal"}},
+      .roles = {graph::Role::lightcut_shader},
       .dumps = cut_dumps(),
       .create = &graph::create_node<LightcutConstant>};
   return descriptor;

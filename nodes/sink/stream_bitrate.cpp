@@ -2,7 +2,8 @@
 // mpeg_encode's live `bitrate` input.
 //
 // r2m serve measures each client's delivery rate and sets the target on the session's channel
-// (stream_channel.h); this node turns it into a pipeline value, so the encoder stays our own
+// (stream_channel.h), a service it provides to the session's nodes; without one the target is
+// `bitrate` throughout. This node turns it into a pipeline value, so the encoder stays our own
 // mpeg_encode (the renderer's motion, its DCT and qscale feeding the perceptual thresholds)
 // and its TM5 rate control picks the qscale that target affords. The target is clamped to
 // [`min_bitrate`, `max_bitrate`] and to a floor of 256 bits per macroblock per second: four
@@ -11,7 +12,6 @@
 //
 // | parameter   | type   | default | range    | doc                                                    |
 // |-------------|--------|---------|----------|--------------------------------------------------------|
-// | channel     | string | ""      |          | StreamChannel whose target this reads (r2m serve sets it); "": `bitrate` throughout |
 // | bitrate     | real   | 2e6     | 5e4..5e7 | target before the channel has one, or without a channel |
 // | min_bitrate | real   | 5e4     | 5e4..5e7 | lowest target passed on                                 |
 // | max_bitrate | real   | 1.2e7   | 5e4..5e7 | highest target passed on                                |
@@ -36,18 +36,10 @@ namespace {
 
 constexpr double kFloorBitsPerMacroblockSecond = 4 * 64.0;  // four DC-only I-pictures a second
 
-std::shared_ptr<StreamChannel> find_channel(const graph::NodeSetup& setup) {
-  const std::string& name = setup.parameters.string("channel");
-  if (name.empty()) return nullptr;
-  auto channel = StreamChannel::find(name);
-  if (!channel) throw graph::NodeError("no stream channel named '" + name + "' is published");
-  return channel;
-}
-
 class StreamBitrate : public graph::Node {
  public:
   explicit StreamBitrate(const graph::NodeSetup& setup)
-      : channel_(find_channel(setup)),
+      : channel_(setup.service<StreamChannel>()),
         fallback_(setup.parameters.real("bitrate")),
         maximum_(setup.parameters.real("max_bitrate")) {
     const double macroblocks = std::ceil(setup.pipeline->width / 16.0) * std::ceil(setup.pipeline->height / 16.0);
@@ -80,14 +72,13 @@ const graph::NodeDescriptor& stream_bitrate_descriptor() {
       .type_name = "stream_bitrate",
       .doc = "a streaming client's CBR target from its session's channel, each frame, for mpeg_encode's bitrate input",
       .outputs = {graph::port<codec::TargetBitrate>("bitrate", "the target in force for this frame")},
-      .parameters = {{.name = "channel", .kind = graph::ParamKind::string, .default_value = "\"\"",
-                      .doc = "StreamChannel whose target this reads (r2m serve sets it); empty: `bitrate`"},
-                     {.name = "bitrate", .kind = graph::ParamKind::real, .default_value = "2e6", .min = 5e4,
+      .parameters = {{.name = "bitrate", .kind = graph::ParamKind::real, .default_value = "2e6", .min = 5e4,
                       .max = 5e7, .doc = "target in bit/s without a channel, and until the channel sets one"},
                      {.name = "min_bitrate", .kind = graph::ParamKind::real, .default_value = "5e4", .min = 5e4,
                       .max = 5e7, .doc = "lowest target passed on (never below 256 bit/s per macroblock)"},
                      {.name = "max_bitrate", .kind = graph::ParamKind::real, .default_value = "1.2e7", .min = 5e4,
                       .max = 5e7, .doc = "highest target passed on"}},
+      .roles = {graph::Role::stream_rate},
       .create = &graph::create_node<StreamBitrate>,
       .check = &check_bitrate};
   return descriptor;

@@ -1,18 +1,7 @@
 #include "nodes/sink/stream_channel.h"
 
 #include <algorithm>
-#include <unordered_map>
-
 namespace r2m::sink {
-namespace {
-
-std::mutex registry_mutex;
-std::unordered_map<std::string, std::weak_ptr<StreamChannel>>& registry() {
-  static std::unordered_map<std::string, std::weak_ptr<StreamChannel>> channels;
-  return channels;
-}
-
-}  // namespace
 
 void StreamChannel::set_consumer(Consumer consumer) {
   std::lock_guard lock(mutex_);
@@ -90,22 +79,6 @@ void StreamChannel::close() {
     closed_.store(true);
   }
   room_.notify_all();
-}
-
-void StreamChannel::publish(const std::string& name, std::shared_ptr<StreamChannel> channel) {
-  std::lock_guard lock(registry_mutex);
-  registry()[name] = channel;
-}
-
-void StreamChannel::withdraw(const std::string& name) {
-  std::lock_guard lock(registry_mutex);
-  registry().erase(name);
-}
-
-std::shared_ptr<StreamChannel> StreamChannel::find(const std::string& name) {
-  std::lock_guard lock(registry_mutex);
-  auto where = registry().find(name);
-  return where == registry().end() ? nullptr : where->second.lock();
 }
 
 }  // namespace r2m::sink

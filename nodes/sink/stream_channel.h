@@ -1,9 +1,9 @@
 #pragma once
 // The meeting point of one streaming session's pipeline and its network connection (r2m serve).
 //
-// The pipeline side (stream_bitrate, stream_sink) and the server side share a StreamChannel by
-// name: the server publishes one per client and passes its name as the nodes' `channel`
-// parameter. Through it:
+// The pipeline side (stream_bitrate, stream_sink) and the server side share a StreamChannel: the
+// server makes one per client and provides it to the session's nodes as a service
+// (graph/services.h). Through it:
 //  - stream_sink hands over each frame's MPEG-TS bytes and report (deliver), after waiting
 //    until the client has room (wait_for_room): fewer frames and fewer bits in flight than the
 //    limits the server sets from its estimate of the link (set_in_flight_limits). The client's
@@ -62,10 +62,6 @@ class StreamChannel {
 
   void close();
   bool closed() const { return closed_.load(); }
-
-  static void publish(const std::string& name, std::shared_ptr<StreamChannel> channel);
-  static void withdraw(const std::string& name);
-  static std::shared_ptr<StreamChannel> find(const std::string& name);
 
  private:
   bool room_locked(int max_in_flight) const;  // with mutex_ held

@@ -1,7 +1,8 @@
 // stream_sink: coded pictures -> MPEG-TS bytes handed to a streaming client's session.
 //
 // Each frame's pictures become whole TS packets (stream_ts.h) delivered through the session's
-// StreamChannel as one message. Before delivering, the node waits until the client has fewer
+// StreamChannel as one message: a service the run provides (r2m serve does, per session);
+// without one the node fails to start. Before delivering, the node waits until the client has fewer
 // than `max_in_flight` frames unacknowledged, and is within the frames and bits in flight its
 // server allows from its estimate of the link: a client that cannot keep up slows the
 // pipeline down to its pace (and its bandwidth estimate lowers the encoder's target) instead
@@ -16,7 +17,6 @@
 //
 // | parameter     | type    | default | range  | doc                                            |
 // |---------------|---------|---------|--------|------------------------------------------------|
-// | channel       | string  | ""      |        | the StreamChannel of the session (r2m serve sets it; none: the node fails to start) |
 // | max_in_flight | integer | 3       | 1..60  | frames sent but not yet acknowledged before the pipeline waits |
 // | realtime      | boolean | true    |        | send at the pipeline's frame rate (false: as fast as rendered) |
 //
@@ -24,7 +24,7 @@
 // this frame for, passed on in the report). No outputs (a sink). Counters: bytes, waited_ms.
 //
 // Example (pipelines/cornell-box-stream.yaml):
-//   out: {type: stream_sink, channel: "session-1"}
+//   out: {type: stream_sink, max_in_flight: 6}
 //   edges: [encode -> out]
 #include <chrono>
 #include <optional>
@@ -43,13 +43,12 @@ namespace {
 class StreamSink : public graph::Node {
  public:
   explicit StreamSink(const graph::NodeSetup& setup)
-      : channel_(StreamChannel::find(setup.parameters.string("channel"))),
+      : channel_(setup.service<StreamChannel>()),
         max_in_flight_(static_cast<int>(setup.parameters.integer("max_in_flight"))),
         realtime_(setup.parameters.boolean("realtime")),
         frame_period_(std::chrono::duration_cast<std::chrono::steady_clock::duration>(
             std::chrono::duration<double>(1.0 / setup.pipeline->fps))) {
-    if (!channel_)
-      throw graph::NodeError("no stream channel named '" + setup.parameters.string("channel") + "' is published");
+    if (!channel_) throw graph::NodeError("no stream channel was provided: only r2m serve runs a stream_sink");
   }
 
   void process(graph::Context& context) override {
@@ -99,14 +98,13 @@ const graph::NodeDescriptor& stream_sink_descriptor() {
       .doc = "coded pictures as MPEG-TS messages to a streaming client, paced by its acknowledgements",
       .inputs = {graph::port<codec::CodedPictures>("stream", "coded pictures in decode order"),
                  graph::optional_port<codec::TargetBitrate>("bitrate", "the target this frame was coded for (for the report)")},
-      .parameters = {{.name = "channel", .kind = graph::ParamKind::string, .default_value = "\"\"",
-                      .doc = "the session's StreamChannel (r2m serve sets it)"},
-                     {.name = "max_in_flight", .kind = graph::ParamKind::integer, .default_value = "3", .min = 1,
+      .parameters = {{.name = "max_in_flight", .kind = graph::ParamKind::integer, .default_value = "3", .min = 1,
                       .max = 60, .doc = "frames sent but not yet acknowledged before the pipeline waits"},
                      {.name = "realtime", .kind = graph::ParamKind::boolean, .default_value = "true",
                       .doc = "send at the pipeline's frame rate; false: as fast as frames are rendered"}},
       .side_effect = true,
       .stateful = true,
+      .roles = {graph::Role::stream_sink},
       .create = &graph::create_node<StreamSink>};
   return descriptor;
 }

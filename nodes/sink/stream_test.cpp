@@ -109,9 +109,10 @@ std::shared_ptr<const image::DisplayFrame> busy_frame(int frame) {
 
 TEST(StreamBitrate, PassesTheChannelTargetOnWithinItsLimits) {
   auto channel = std::make_shared<StreamChannel>();
-  StreamChannel::publish("stream-test-rate", channel);
-  graph::NodeHarness rate(stream_bitrate_descriptor(),
-                          {{"channel", "stream-test-rate"}, {"bitrate", "7e5"}, {"max_bitrate", "1e6"}}, pipeline_info(4));
+  graph::Services services;
+  services.provide(channel);
+  graph::NodeHarness rate(stream_bitrate_descriptor(), {{"bitrate", "7e5"}, {"max_bitrate", "1e6"}}, pipeline_info(4),
+                          nullptr, {}, &services);
   auto target_at = [&](int frame) {
     rate.run(frame);
     return rate.output<codec::TargetBitrate>("bitrate")->bits_per_second;
@@ -124,14 +125,20 @@ TEST(StreamBitrate, PassesTheChannelTargetOnWithinItsLimits) {
   // 128x96 is 48 macroblocks: the floor is 256 bit/s each, above min_bitrate's 5e4.
   channel->set_bitrate_target(1e3);
   EXPECT_EQ(target_at(3), 5e4);
-  StreamChannel::withdraw("stream-test-rate");
+}
+
+TEST(StreamBitrate, WithoutAChannelPassesItsOwnBitrate) {
+  graph::NodeHarness rate(stream_bitrate_descriptor(), {{"bitrate", "7e5"}}, pipeline_info(4));
+  rate.run(0);
+  EXPECT_EQ(rate.output<codec::TargetBitrate>("bitrate")->bits_per_second, 7e5);
 }
 
 TEST(StreamBitrate, LowersMpegEncodeQuantisationWhenTheTargetDrops) {
   auto channel = std::make_shared<StreamChannel>();
-  StreamChannel::publish("stream-test-target", channel);
+  graph::Services services;
+  services.provide(channel);
   const int gop = 8;
-  graph::NodeHarness rate(stream_bitrate_descriptor(), {{"channel", "stream-test-target"}}, pipeline_info(64));
+  graph::NodeHarness rate(stream_bitrate_descriptor(), {}, pipeline_info(64), nullptr, {}, &services);
   graph::NodeHarness encode(codec::mpeg_encode_descriptor(), mpeg1_stream(std::to_string(gop), "3e5"), pipeline_info(64));
   auto mean_qscale_over_gop = [&](int first) {
     double sum = 0, bits = 0;
@@ -159,7 +166,6 @@ TEST(StreamBitrate, LowersMpegEncodeQuantisationWhenTheTargetDrops) {
   // starting rate) lets one GOP borrow or save.
   EXPECT_NEAR(starved_rate, 1e5, 4e4);
   EXPECT_LT(starved_rate, 0.5 * generous_rate);
-  StreamChannel::withdraw("stream-test-target");
 }
 
 TEST(StreamChannel, RoomIsLimitedByFramesAndBitsButOneFrameMayAlwaysGo) {
@@ -187,11 +193,12 @@ TEST(StreamChannel, RoomIsLimitedByFramesAndBitsButOneFrameMayAlwaysGo) {
 
 TEST(StreamSink, WaitsForAcknowledgementsAndStopsWhenTheClientLeaves) {
   auto channel = std::make_shared<StreamChannel>();
-  StreamChannel::publish("stream-test-sink", channel);
+  graph::Services services;
+  services.provide(channel);
   std::atomic<int> delivered{0};
   graph::NodeHarness encode(codec::mpeg_encode_descriptor(), mpeg1_stream("5", "8e5"), pipeline_info(10));
-  graph::NodeHarness sink(stream_sink_descriptor(), {{"channel", "stream-test-sink"}, {"max_in_flight", "2"}, {"realtime", "false"}},
-                          pipeline_info(10));
+  graph::NodeHarness sink(stream_sink_descriptor(), {{"max_in_flight", "2"}, {"realtime", "false"}}, pipeline_info(10),
+                          nullptr, {}, &services);
   int next_report = 0;
   channel->set_consumer([&](std::vector<std::uint8_t> bytes, const StreamFrameReport& report) {
     EXPECT_EQ(bytes.size() % 188, 0u);
@@ -217,7 +224,10 @@ TEST(StreamSink, WaitsForAcknowledgementsAndStopsWhenTheClientLeaves) {
   channel->close();
   EXPECT_THROW(run_frame(3), std::exception);
   EXPECT_EQ(delivered.load(), 3);
-  StreamChannel::withdraw("stream-test-sink");
+}
+
+TEST(StreamSink, RefusesToStartWithoutAChannel) {
+  EXPECT_THROW(graph::NodeHarness(stream_sink_descriptor(), {}, pipeline_info(10)), graph::NodeError);
 }
 
 }  // namespace

@@ -138,6 +138,7 @@ const graph::NodeDescriptor& ffmpeg_encode_descriptor() {
                      {.name = "threads", .kind = graph::ParamKind::integer, .default_value = "1", .min = 1, .max = 64,
                       .doc = "slice threads; 1 keeps the bits independent of the machine"}},
       .stateful = true,
+      .roles = {graph::Role::encoder, graph::Role::rate_controlled},
       .create = &graph::create_node<FfmpegEncode>,
       .check = &check_settings};
   return descriptor;

@@ -16,7 +16,7 @@ nodes:
   fault:  {type: identity, error_at: 30, delay_ms: 0}
   rate:   {type: stream_bitrate, bitrate: 5e5, min_bitrate: 5e4}
   encode: {type: mpeg_encode, standard: mpeg1, bitrate: 5e5, vbv_buffer: 2.5e5, qscale_step: 2, gop: {n: 15, m: 1, closed: true}}
-  out:    {type: stream_sink, channel: unwired, max_in_flight: 6}
+  out:    {type: stream_sink, max_in_flight: 6}
 edges:
   - scene -> accel
   - accel -> eye, direct
