@@ -20,6 +20,7 @@
 #include "graph/output_files.h"
 #include "graph/parameters.h"
 #include "graph/payload.h"
+#include "graph/services.h"
 
 namespace r2m::graph {
 
@@ -44,11 +45,17 @@ struct NodeSetup {
   ParameterSet parameters;
   const PipelineInfo* pipeline = nullptr;
   OutputFiles* files = nullptr;  // may be null in tests
+  const Services* services = nullptr;  // the host's objects for this run; may be null
   std::vector<std::string> connected_inputs;
   std::vector<std::string> connected_outputs;
 
   bool input_connected(std::string_view port) const;
   bool output_connected(std::string_view port) const;
+  // A host object provided for this run (graph/services.h); null when there is none.
+  template <class T>
+  std::shared_ptr<T> service() const {
+    return services ? services->find<T>() : nullptr;
+  }
 };
 
 // A node failure; the executor adds the node's name and frame.
@@ -66,7 +73,6 @@ class Context {
   const PipelineInfo& pipeline() const { return *setup_->pipeline; }
   const NodeSetup& setup() const { return *setup_; }
   const ParameterSet& parameters() const { return setup_->parameters; }
-  OutputFiles* files() const { return setup_->files; }
   // The rows a node that renders by band must compute this frame (every row unless the
   // run is distributed); the framework fills in the others. Whole macroblock rows.
   const RowBand& band() const { return band_; }
@@ -100,6 +106,13 @@ class Context {
   void frame_stat(std::string_view name, double value, std::optional<int> display_frame = {});
   void frame_stat(std::string_view name, std::string value, std::optional<int> display_frame = {});
 
+  // Dumps (graph/dumps.h): whether the run writes the declared dump, so a node computes it
+  // only then, and the image itself, which the framework writes. Rows top-down: `floats` holds
+  // width * height * channels values (an aux dump), `rgb` width * height * 3 (a map or frame).
+  bool dump_wanted(DumpKind kind, std::string_view name) const;
+  void dump(DumpKind kind, std::string_view name, int width, int height, int channels, std::vector<float> floats);
+  void dump(DumpKind kind, std::string_view name, int width, int height, std::vector<std::uint8_t> rgb);
+
   struct FrameStat {
     int frame;
     std::string name;
@@ -123,6 +136,7 @@ class Context {
   std::vector<bool> output_set_;
   std::vector<std::pair<std::string, double>> counters_;
   std::vector<FrameStat> frame_stats_;
+  std::vector<DumpImage> dumps_;
   RowBand band_;
 };
 
