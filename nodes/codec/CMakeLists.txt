@@ -5,6 +5,14 @@ add_library(r2m_codec STATIC
   quantiser.cpp
   motion_compensation.cpp
   rate_control.cpp
+  encoder_settings.cpp
+  padded_frame.cpp
+  motion_candidates.cpp
+  macroblock_decisions.cpp
+  macroblock_vlc.cpp
+  rd_quantisation.cpp
+  slice_coding.cpp
+  mpeg_headers.cpp
   mpeg_encoder.cpp
   mpeg_encode.cpp)
 target_link_libraries(r2m_codec PUBLIC r2m_deps r2m_graph)

@@ -1,0 +1,42 @@
+#pragma once
+// What an MPEG stream may be: the MPEG-2 Main Profile levels (ISO/IEC 13818-2 Table 8-10 ff.),
+// the bounds of MPEG-1's header fields, and the frame rates both standards code (Table 6-4).
+#include <cstdint>
+
+namespace r2m::codec {
+
+struct MpegLevel {
+  const char* name;
+  int profile_and_level;
+  int max_width, max_height;
+  double max_frame_rate;
+  double max_luma_rate;
+  std::int64_t max_bit_rate;
+  std::int64_t max_vbv_bits;
+  int max_horizontal_f_code, max_vertical_f_code;
+};
+
+inline constexpr MpegLevel kMpeg2Levels[] = {
+    {"main", 0x48, 720, 576, 30, 10368000, 15000000, 1835008, 8, 5},
+    {"high-1440", 0x46, 1440, 1152, 60, 47001600, 60000000, 7340032, 9, 5},
+    {"high", 0x44, 1920, 1152, 60, 62668800, 80000000, 9781248, 9, 5},
+};
+
+// MPEG-1 has no levels; these bound what its header fields can carry.
+inline constexpr MpegLevel kMpeg1Limits = {"", 0, 4095, 2800, 60, 1e12, 104857200, 1023 * 16384, 7, 7};
+
+struct MpegFrameRate {
+  int numerator, denominator, code;
+};
+inline constexpr MpegFrameRate kMpegFrameRates[] = {{24000, 1001, 1}, {24, 1, 2}, {25, 1, 3}, {30000, 1001, 4},
+                                                    {30, 1, 5},       {50, 1, 6}, {60000, 1001, 7}, {60, 1, 8}};
+
+// frame_rate_code of numerator/denominator; 0 when it is none of the table's.
+inline int frame_rate_code(int numerator, int denominator) {
+  for (const MpegFrameRate& rate : kMpegFrameRates)
+    if (static_cast<std::int64_t>(rate.numerator) * denominator == static_cast<std::int64_t>(numerator) * rate.denominator)
+      return rate.code;
+  return 0;
+}
+
+}  // namespace r2m::codec
