@@ -3,7 +3,7 @@ find_package(TinyGLTF REQUIRED)
 add_library(r2m_scene STATIC
   scene.cpp camera_projection.cpp specular.cpp
   loader.cpp yaml_fields.cpp asset_files.cpp material_reader.cpp material_checks.cpp
-  obj_loader.cpp mtl_materials.cpp polygon.cpp gltf_loader.cpp gltf_materials.cpp primitives.cpp scene_checks.cpp
+  obj_loader.cpp mtl_materials.cpp polygon.cpp gltf_loader.cpp gltf_accessors.cpp gltf_materials.cpp primitives.cpp scene_checks.cpp
   scene_source.cpp camera_feed.cpp)
 target_link_libraries(r2m_scene PUBLIC r2m_deps r2m_graph PRIVATE tinyobjloader::tinyobjloader TinyGLTF::TinyGLTF)
 # glm/gtx (quaternion helpers) is marked experimental; the scene model relies on it.

@@ -20,6 +20,7 @@
 #include <nlohmann/json.hpp>
 #include <tiny_gltf.h>
 
+#include "nodes/scene/gltf_accessors.h"
 #include "nodes/scene/gltf_materials.h"
 #include "nodes/scene/loader_internal.h"
 #include "nodes/scene/material_checks.h"
@@ -43,12 +44,6 @@ const std::set<std::string>& supported_extensions() {
 // (W/sr, W/m^2). 683 lm/W is the photometric definition, and the factor Blender's exporter
 // multiplies by, so a Blender light of P watts comes back as P / (4 pi) W/sr.
 constexpr float kLumensPerWatt = 683.0f;
-
-// A problem that stops reading the current primitive, node or channel; the caller records it
-// and goes on, so one error lists all of the file's problems.
-struct Problem {
-  std::string message;
-};
 
 // The file's top-level JSON, read before tinygltf: an extension such as Draco changes what
 // the accessors mean, and tinygltf would fail on them with a message that does not name it.
@@ -90,138 +85,11 @@ std::string quoted_list(const std::set<std::string>& items) {
   return join(quoted);
 }
 
-template <class T>
-T read_component(const unsigned char* p) {
-  T value;
-  std::memcpy(&value, p, sizeof(T));
-  return value;
-}
-
-// One component as glTF defines it: normalised integers map to [0, 1] or [-1, 1].
-double component_value(const unsigned char* p, int component_type, bool normalized) {
-  switch (component_type) {
-    case TINYGLTF_COMPONENT_TYPE_FLOAT: return read_component<float>(p);
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return read_component<std::uint8_t>(p) / (normalized ? 255.0 : 1.0);
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT:
-      return read_component<std::uint16_t>(p) / (normalized ? 65535.0 : 1.0);
-    case TINYGLTF_COMPONENT_TYPE_BYTE:
-      return normalized ? std::max(read_component<std::int8_t>(p) / 127.0, -1.0) : read_component<std::int8_t>(p);
-    case TINYGLTF_COMPONENT_TYPE_SHORT:
-      return normalized ? std::max(read_component<std::int16_t>(p) / 32767.0, -1.0) : read_component<std::int16_t>(p);
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: return read_component<std::uint32_t>(p);
-    default: throw Problem{fmt::format("unsupported component type {}", component_type)};
-  }
-}
-
-struct Values {
-  std::size_t count = 0;
-  int components = 0;
-  std::vector<double> data;  // count * components
-  double at(std::size_t element, int component) const {
-    return data[element * static_cast<std::size_t>(components) + static_cast<std::size_t>(component)];
-  }
-};
-
-// Reads `count` elements of `components` components, starting `offset` bytes into a buffer
-// view, `stride` bytes apart (0: tightly packed).
-void read_elements(const tinygltf::Model& model, int view_index, std::size_t offset, std::size_t stride,
-                   int component_type, bool normalized, std::size_t count, int components, double* out,
-                   const std::string& what) {
-  if (view_index < 0 || static_cast<std::size_t>(view_index) >= model.bufferViews.size())
-    throw Problem{fmt::format("{}: buffer view {} out of range", what, view_index)};
-  const tinygltf::BufferView& view = model.bufferViews[static_cast<std::size_t>(view_index)];
-  if (view.buffer < 0 || static_cast<std::size_t>(view.buffer) >= model.buffers.size())
-    throw Problem{fmt::format("{}: buffer {} out of range", what, view.buffer)};
-  const tinygltf::Buffer& buffer = model.buffers[static_cast<std::size_t>(view.buffer)];
-  const int size = tinygltf::GetComponentSizeInBytes(static_cast<std::uint32_t>(component_type));
-  if (size <= 0) throw Problem{fmt::format("{}: unsupported component type {}", what, component_type)};
-  const std::size_t element = static_cast<std::size_t>(size) * static_cast<std::size_t>(components);
-  if (stride == 0) stride = element;
-  const std::size_t begin = view.byteOffset + offset;
-  if (count > 0 && (begin + (count - 1) * stride + element > buffer.data.size() ||
-                    offset + (count - 1) * stride + element > view.byteLength))
-    throw Problem{fmt::format("{} reads past the end of its buffer view", what)};
-  for (std::size_t i = 0; i < count; ++i) {
-    const unsigned char* p = buffer.data.data() + begin + i * stride;
-    for (int c = 0; c < components; ++c)
-      out[i * static_cast<std::size_t>(components) + static_cast<std::size_t>(c)] =
-          component_value(p + static_cast<std::size_t>(c) * static_cast<std::size_t>(size), component_type, normalized);
-  }
-}
-
-// An accessor's values, sparse substitutions applied. `allowed` lists the element sizes the
-// caller can use (3 for VEC3, ...).
-Values read_accessor(const tinygltf::Model& model, int index, std::initializer_list<int> allowed,
-                     const std::string& what) {
-  if (index < 0 || static_cast<std::size_t>(index) >= model.accessors.size())
-    throw Problem{fmt::format("{}: accessor {} out of range", what, index)};
-  const tinygltf::Accessor& accessor = model.accessors[static_cast<std::size_t>(index)];
-  const std::string name = fmt::format("{} (accessor {})", what, index);
-  Values values;
-  values.count = accessor.count;
-  values.components = tinygltf::GetNumComponentsInType(static_cast<std::uint32_t>(accessor.type));
-  if (std::find(allowed.begin(), allowed.end(), values.components) == allowed.end())
-    throw Problem{fmt::format("{} has {} components per element, expected {}", name, values.components,
-                              join([&] {
-                                std::vector<std::string> sizes;
-                                for (int a : allowed) sizes.push_back(std::to_string(a));
-                                return sizes;
-                              }(), " or "))};
-  values.data.assign(values.count * static_cast<std::size_t>(values.components), 0.0);
-  if (accessor.bufferView >= 0) {
-    const tinygltf::BufferView& view = model.bufferViews.at(static_cast<std::size_t>(accessor.bufferView));
-    read_elements(model, accessor.bufferView, accessor.byteOffset, view.byteStride, accessor.componentType,
-                  accessor.normalized, values.count, values.components, values.data.data(), name);
-  }
-  if (accessor.sparse.isSparse) {
-    // Sparse storage: `count` indices, then as many replacement values, tightly packed.
-    const std::size_t count = static_cast<std::size_t>(std::max(accessor.sparse.count, 0));
-    std::vector<double> indices(count);
-    std::vector<double> replacements(count * static_cast<std::size_t>(values.components));
-    read_elements(model, accessor.sparse.indices.bufferView, static_cast<std::size_t>(accessor.sparse.indices.byteOffset),
-                  0, accessor.sparse.indices.componentType, false, count, 1, indices.data(), name + " sparse indices");
-    read_elements(model, accessor.sparse.values.bufferView, static_cast<std::size_t>(accessor.sparse.values.byteOffset),
-                  0, accessor.componentType, accessor.normalized, count, values.components, replacements.data(),
-                  name + " sparse values");
-    for (std::size_t i = 0; i < count; ++i) {
-      const double target = indices[i];
-      if (!(target >= 0.0 && target < static_cast<double>(values.count)))
-        throw Problem{fmt::format("{}: sparse index {} out of range ({} elements)", name, target, values.count)};
-      std::copy_n(replacements.begin() + static_cast<std::ptrdiff_t>(i * static_cast<std::size_t>(values.components)),
-                  values.components,
-                  values.data.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(target) *
-                                                                     static_cast<std::size_t>(values.components)));
-    }
-  }
-  return values;
-}
-
-std::vector<double> read_times(const tinygltf::Model& model, int index, const std::string& what) {
-  const Values values = read_accessor(model, index, {1}, what);
-  for (std::size_t k = 0; k < values.count; ++k) {
-    if (!std::isfinite(values.data[k])) throw Problem{fmt::format("{}: key time {} is not finite", what, k)};
-    if (k > 0 && values.data[k] < values.data[k - 1])
-      throw Problem{fmt::format("{}: key times decrease at key {}", what, k)};
-  }
-  return values.data;
-}
-
 KeyInterpolation interpolation_of(const std::string& mode, const std::string& what) {
   if (mode == "STEP") return KeyInterpolation::step;
   if (mode == "CUBICSPLINE") return KeyInterpolation::cubic_spline;
   if (mode.empty() || mode == "LINEAR") return KeyInterpolation::linear;
-  throw Problem{fmt::format("{}: unknown interpolation '{}' (LINEAR, STEP, CUBICSPLINE)", what, mode)};
-}
-
-glm::quat quat_at(const Values& v, std::size_t element) {
-  // glTF stores x, y, z, w.
-  return glm::quat(static_cast<float>(v.at(element, 3)), static_cast<float>(v.at(element, 0)),
-                   static_cast<float>(v.at(element, 1)), static_cast<float>(v.at(element, 2)));
-}
-
-glm::vec3 vec3_at(const Values& v, std::size_t element) {
-  return glm::vec3(static_cast<float>(v.at(element, 0)), static_cast<float>(v.at(element, 1)),
-                   static_cast<float>(v.at(element, 2)));
+  throw GltfProblem{fmt::format("{}: unknown interpolation '{}' (LINEAR, STEP, CUBICSPLINE)", what, mode)};
 }
 
 // The reader of one file: holds the model, the problems and the warnings found so far.
@@ -451,7 +319,7 @@ void GltfReader::read_animations() {
           if (times.empty()) continue;
           first = times.front();
           last = times.back();
-        } catch (const Problem&) {
+        } catch (const GltfProblem&) {
           continue;  // reported with its channel below
         }
       }
@@ -478,7 +346,7 @@ void GltfReader::read_animations() {
           continue;
         }
         if (channel.sampler < 0 || static_cast<std::size_t>(channel.sampler) >= animation.samplers.size())
-          throw Problem{fmt::format("{}: sampler {} out of range", what, channel.sampler)};
+          throw GltfProblem{fmt::format("{}: sampler {} out of range", what, channel.sampler)};
         const auto key = std::make_pair(channel.target_node, target);
         if (auto it = driven.find(key); it != driven.end()) {
           warning(fmt::format("{} drives the {} of {} as {} does; only {}'s keys are used", animation_name, target,
@@ -490,13 +358,13 @@ void GltfReader::read_animations() {
         const KeyInterpolation mode = interpolation_of(sampler.interpolation, what);
         const std::vector<double> times = read_times(model_, sampler.input, what + " input");
         const std::size_t per_key = mode == KeyInterpolation::cubic_spline ? 3 : 1;
-        if (times.empty()) throw Problem{what + ": no keys"};
+        if (times.empty()) throw GltfProblem{what + ": no keys"};
         TransformTrack& track = node_tracks_[static_cast<std::size_t>(channel.target_node)];
         track.range = clip_;
         if (target == "weights") {
-          const Values values = read_accessor(model_, sampler.output, {1}, what + " output");
+          const AccessorValues values = read_accessor(model_, sampler.output, {1}, what + " output");
           if (values.count % (times.size() * per_key) != 0)
-            throw Problem{fmt::format("{}: {} weight values do not fill {} keys", what, values.count, times.size())};
+            throw GltfProblem{fmt::format("{}: {} weight values do not fill {} keys", what, values.count, times.size())};
           WeightTrack weights;
           weights.times = times;
           weights.count = values.count / (times.size() * per_key);
@@ -508,9 +376,9 @@ void GltfReader::read_animations() {
           continue;
         }
         const bool rotation = target == "rotation";
-        const Values values = read_accessor(model_, sampler.output, {rotation ? 4 : 3}, what + " output");
+        const AccessorValues values = read_accessor(model_, sampler.output, {rotation ? 4 : 3}, what + " output");
         if (values.count != times.size() * per_key)
-          throw Problem{fmt::format("{}: {} output values for {} keys ({} per key)", what, values.count, times.size(),
+          throw GltfProblem{fmt::format("{}: {} output values for {} keys ({} per key)", what, values.count, times.size(),
                                     per_key)};
         // Cubic-spline outputs are (in-tangent, value, out-tangent) per key.
         const std::size_t value_at = per_key == 3 ? 1 : 0;
@@ -518,7 +386,7 @@ void GltfReader::read_animations() {
           const std::size_t base = k * per_key;
           if (rotation) {
             TransformTrack::Key<glm::quat> key_value{times[k], quat_at(values, base + value_at)};
-            if (glm::length(key_value.value) < 1e-6f) throw Problem{fmt::format("{}: key {} is a zero quaternion", what, k)};
+            if (glm::length(key_value.value) < 1e-6f) throw GltfProblem{fmt::format("{}: key {} is a zero quaternion", what, k)};
             if (per_key == 3) {
               key_value.in_tangent = quat_at(values, base);
               key_value.out_tangent = quat_at(values, base + 2);
@@ -538,7 +406,7 @@ void GltfReader::read_animations() {
         if (rotation) track.rotation_interpolation = mode;
         else if (target == "translation") track.translation_interpolation = mode;
         else track.scale_interpolation = mode;
-      } catch (const Problem& p) {
+      } catch (const GltfProblem& p) {
         problem(p.message);
       }
     }
@@ -550,7 +418,7 @@ std::vector<TransformTrack> GltfReader::chain_of(int node) {
   std::vector<int> path;
   std::set<int> seen;
   for (int n = node; n >= 0; n = parent_[static_cast<std::size_t>(n)]) {
-    if (!seen.insert(n).second) throw Problem{fmt::format("{} is part of a cycle", node_label(node))};
+    if (!seen.insert(n).second) throw GltfProblem{fmt::format("{} is part of a cycle", node_label(node))};
     path.push_back(n);
   }
   std::vector<TransformTrack> chain;
@@ -576,9 +444,9 @@ void GltfReader::read_primitive(const tinygltf::Mesh& mesh, std::size_t primitiv
     ignored("primitives without POSITION", what);
     return;
   }
-  const Values positions = read_accessor(model_, attribute("POSITION"), {3}, what + " POSITION");
+  const AccessorValues positions = read_accessor(model_, attribute("POSITION"), {3}, what + " POSITION");
   const std::size_t count = positions.count;
-  Values normals, uvs, colors, joints, weights;
+  AccessorValues normals, uvs, colors, joints, weights;
   if (attribute("NORMAL") >= 0) normals = read_accessor(model_, attribute("NORMAL"), {3}, what + " NORMAL");
 
   MaterialUse use;
@@ -598,22 +466,22 @@ void GltfReader::read_primitive(const tinygltf::Mesh& mesh, std::size_t primitiv
   if (attribute("COLOR_0") >= 0 && colors.components == 4) ignored("vertex alpha (surfaces are opaque)", what);
   if (gltf_skin) {
     if (attribute("JOINTS_0") < 0 || attribute("WEIGHTS_0") < 0)
-      throw Problem{what + ": a skinned mesh's primitive needs JOINTS_0 and WEIGHTS_0"};
+      throw GltfProblem{what + ": a skinned mesh's primitive needs JOINTS_0 and WEIGHTS_0"};
     joints = read_accessor(model_, attribute("JOINTS_0"), {4}, what + " JOINTS_0");
     weights = read_accessor(model_, attribute("WEIGHTS_0"), {4}, what + " WEIGHTS_0");
     if (attribute("JOINTS_1") >= 0) ignored("influences past the fourth (JOINTS_1, WEIGHTS_1)", what);
   }
-  for (const Values* v : {&normals, &uvs, &colors, &joints, &weights})
+  for (const AccessorValues* v : {&normals, &uvs, &colors, &joints, &weights})
     if (v->components > 0 && v->count != count)
-      throw Problem{fmt::format("{}: an attribute has {} elements, POSITION {}", what, v->count, count)};
+      throw GltfProblem{fmt::format("{}: an attribute has {} elements, POSITION {}", what, v->count, count)};
 
   std::vector<std::uint32_t> indices;
   if (primitive.indices >= 0) {
-    const Values index_values = read_accessor(model_, primitive.indices, {1}, what + " indices");
+    const AccessorValues index_values = read_accessor(model_, primitive.indices, {1}, what + " indices");
     indices.reserve(index_values.count);
     for (double i : index_values.data) {
       if (!(i >= 0.0 && i < static_cast<double>(count)))
-        throw Problem{fmt::format("{}: index {} out of range ({} vertices)", what, i, count)};
+        throw GltfProblem{fmt::format("{}: index {} out of range ({} vertices)", what, i, count)};
       indices.push_back(static_cast<std::uint32_t>(i));
     }
   } else {
@@ -627,7 +495,7 @@ void GltfReader::read_primitive(const tinygltf::Mesh& mesh, std::size_t primitiv
   for (std::size_t v = 0; v < count; ++v) {
     const glm::vec3 p = vec3_at(positions, v);
     if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
-      throw Problem{fmt::format("{}: vertex {} has a non-finite coordinate", what, v)};
+      throw GltfProblem{fmt::format("{}: vertex {} has a non-finite coordinate", what, v)};
     out.positions.push_back(p);
     out.normals.push_back(normals.data.empty() ? glm::vec3(0.0f) : vec3_at(normals, v));
     glm::vec2 uv(0.0f);
@@ -650,7 +518,7 @@ void GltfReader::read_primitive(const tinygltf::Mesh& mesh, std::size_t primitiv
         const double index = joints.at(v, k);
         w[k] = static_cast<float>(weights.at(v, k));
         if (!(index >= 0.0 && index < static_cast<double>(gltf_skin->joints.size())))
-          throw Problem{fmt::format("{}: vertex {} names joint {} of {}", what, v, index, gltf_skin->joints.size())};
+          throw GltfProblem{fmt::format("{}: vertex {} names joint {} of {}", what, v, index, gltf_skin->joints.size())};
         j[k] = static_cast<std::uint32_t>(index);
       }
       // Exporters round weights; renormalised, a vertex follows its joints exactly.
@@ -672,13 +540,13 @@ void GltfReader::read_primitive(const tinygltf::Mesh& mesh, std::size_t primitiv
       auto& normal_deltas = morph->normal_deltas[t];
       position_deltas.resize(base, glm::vec3(0.0f));
       if (auto it = target.find("POSITION"); it != target.end()) {
-        const Values d = read_accessor(model_, it->second, {3}, fmt::format("{} target {} POSITION", what, t));
-        if (d.count != count) throw Problem{fmt::format("{}: target {} has {} positions for {} vertices", what, t, d.count, count)};
+        const AccessorValues d = read_accessor(model_, it->second, {3}, fmt::format("{} target {} POSITION", what, t));
+        if (d.count != count) throw GltfProblem{fmt::format("{}: target {} has {} positions for {} vertices", what, t, d.count, count)};
         for (std::size_t v = 0; v < count; ++v) position_deltas.push_back(vec3_at(d, v));
       }
       if (auto it = target.find("NORMAL"); it != target.end()) {
-        const Values d = read_accessor(model_, it->second, {3}, fmt::format("{} target {} NORMAL", what, t));
-        if (d.count != count) throw Problem{fmt::format("{}: target {} has {} normals for {} vertices", what, t, d.count, count)};
+        const AccessorValues d = read_accessor(model_, it->second, {3}, fmt::format("{} target {} NORMAL", what, t));
+        if (d.count != count) throw GltfProblem{fmt::format("{}: target {} has {} normals for {} vertices", what, t, d.count, count)};
         normal_deltas.resize(base, glm::vec3(0.0f));
         for (std::size_t v = 0; v < count; ++v) normal_deltas.push_back(vec3_at(d, v));
       }
@@ -704,14 +572,14 @@ void GltfReader::read_primitive(const tinygltf::Mesh& mesh, std::size_t primitiv
 void GltfReader::read_mesh_node(int node_index, GltfResult& result) {
   const tinygltf::Node& node = model_.nodes[static_cast<std::size_t>(node_index)];
   if (static_cast<std::size_t>(node.mesh) >= model_.meshes.size())
-    throw Problem{fmt::format("{} references mesh {} out of range", node_label(node_index), node.mesh)};
+    throw GltfProblem{fmt::format("{} references mesh {} out of range", node_label(node_index), node.mesh)};
   const tinygltf::Mesh& mesh = model_.meshes[static_cast<std::size_t>(node.mesh)];
   const std::string label =
       fmt::format("{} (mesh {})", node_label(node_index), mesh.name.empty() ? std::to_string(node.mesh) : "'" + mesh.name + "'");
   const tinygltf::Skin* gltf_skin = nullptr;
   if (node.skin >= 0) {
     if (static_cast<std::size_t>(node.skin) >= model_.skins.size())
-      throw Problem{fmt::format("{} references skin {} out of range", label, node.skin)};
+      throw GltfProblem{fmt::format("{} references skin {} out of range", label, node.skin)};
     gltf_skin = &model_.skins[static_cast<std::size_t>(node.skin)];
   }
   Object object;
@@ -720,16 +588,16 @@ void GltfReader::read_mesh_node(int node_index, GltfResult& result) {
   std::optional<Skin> skin;
   if (gltf_skin) {
     skin.emplace();
-    if (gltf_skin->joints.empty()) throw Problem{label + ": its skin has no joints"};
+    if (gltf_skin->joints.empty()) throw GltfProblem{label + ": its skin has no joints"};
     for (int joint : gltf_skin->joints) {
       if (joint < 0 || static_cast<std::size_t>(joint) >= model_.nodes.size())
-        throw Problem{fmt::format("{}: skin joint {} out of range", label, joint)};
+        throw GltfProblem{fmt::format("{}: skin joint {} out of range", label, joint)};
       skin->joints.push_back(Motion{chain_of(joint)});
     }
     if (gltf_skin->inverseBindMatrices >= 0) {
-      const Values matrices = read_accessor(model_, gltf_skin->inverseBindMatrices, {16}, label + " inverseBindMatrices");
+      const AccessorValues matrices = read_accessor(model_, gltf_skin->inverseBindMatrices, {16}, label + " inverseBindMatrices");
       if (matrices.count < gltf_skin->joints.size())
-        throw Problem{fmt::format("{}: {} inverse bind matrices for {} joints", label, matrices.count, gltf_skin->joints.size())};
+        throw GltfProblem{fmt::format("{}: {} inverse bind matrices for {} joints", label, matrices.count, gltf_skin->joints.size())};
       for (std::size_t j = 0; j < gltf_skin->joints.size(); ++j) {
         glm::mat4 m;
         for (int i = 0; i < 16; ++i) m[i / 4][i % 4] = static_cast<float>(matrices.at(j, i));
@@ -742,7 +610,7 @@ void GltfReader::read_mesh_node(int node_index, GltfResult& result) {
   for (std::size_t p = 0; p < mesh.primitives.size(); ++p) {
     try {
       read_primitive(mesh, p, label, object, morph, skin, gltf_skin);
-    } catch (const Problem& problem_found) {
+    } catch (const GltfProblem& problem_found) {
       problem(problem_found.message);
     }
   }
@@ -758,7 +626,7 @@ void GltfReader::read_mesh_node(int node_index, GltfResult& result) {
       morph->default_weights[t] = static_cast<float>(defaults[t]);
     if (auto it = weight_tracks_.find(node_index); it != weight_tracks_.end()) {
       if (it->second.count != morph->position_deltas.size())
-        throw Problem{fmt::format("{}: its weights animation has {} weights for {} morph targets", label,
+        throw GltfProblem{fmt::format("{}: its weights animation has {} weights for {} morph targets", label,
                                   it->second.count, morph->position_deltas.size())};
       morph->weights = it->second;
       weights_used_.insert(node_index);
@@ -792,7 +660,7 @@ void GltfReader::read_light(int node_index, GltfResult& result) {
   if (it == node.extensions.end() || !it->second.Has("light")) return;
   const int index = it->second.Get("light").GetNumberAsInt();
   if (index < 0 || static_cast<std::size_t>(index) >= model_.lights.size())
-    throw Problem{fmt::format("{} references light {} out of range", node_label(node_index), index)};
+    throw GltfProblem{fmt::format("{} references light {} out of range", node_label(node_index), index)};
   const tinygltf::Light& source = model_.lights[static_cast<std::size_t>(index)];
   const std::string label = source.name.empty() ? fmt::format("light {}", index) : "light '" + source.name + "'";
   Light light;
@@ -804,20 +672,20 @@ void GltfReader::read_light(int node_index, GltfResult& result) {
   if (source.color.size() == 3) color = glm::vec3(source.color[0], source.color[1], source.color[2]);
   light.intensity = color * static_cast<float>(source.intensity) / kLumensPerWatt;
   if (const std::string p = radiance_problem("intensity times color", light.intensity); !p.empty())
-    throw Problem{fmt::format("{}: {}", label, p)};
+    throw GltfProblem{fmt::format("{}: {}", label, p)};
   if (source.type == "point") {
     light.type = LightType::point;
   } else if (source.type == "spot") {
     light.type = LightType::spot;
     const float inner = static_cast<float>(source.spot.innerConeAngle), outer = static_cast<float>(source.spot.outerConeAngle);
     if (!(inner >= 0.0f && inner <= outer && outer <= glm::half_pi<float>() + 1e-6f))
-      throw Problem{fmt::format("{}: spot cones need 0 <= innerConeAngle <= outerConeAngle <= pi/2", label)};
+      throw GltfProblem{fmt::format("{}: spot cones need 0 <= innerConeAngle <= outerConeAngle <= pi/2", label)};
     light.inner_cone = inner;
     light.outer_cone = outer;
   } else if (source.type == "directional") {
     light.type = LightType::directional;
   } else {
-    throw Problem{fmt::format("{}: unknown light type '{}' (point, spot, directional)", label, source.type)};
+    throw GltfProblem{fmt::format("{}: unknown light type '{}' (point, spot, directional)", label, source.type)};
   }
   if (source.range > 0.0 && light.type != LightType::directional)
     ignored("light range (lights fall off with the inverse square, without a cut-off)", label);
@@ -829,7 +697,7 @@ void GltfReader::read_camera(int node_index, GltfResult& result) {
   const tinygltf::Node& node = model_.nodes[static_cast<std::size_t>(node_index)];
   if (node.camera < 0 || !options_.use_camera) return;
   if (static_cast<std::size_t>(node.camera) >= model_.cameras.size())
-    throw Problem{fmt::format("{} references camera {} out of range", node_label(node_index), node.camera)};
+    throw GltfProblem{fmt::format("{} references camera {} out of range", node_label(node_index), node.camera)};
   const tinygltf::Camera& gltf_camera = model_.cameras[static_cast<std::size_t>(node.camera)];
   if (gltf_camera.type != "perspective") {
     ignored(fmt::format("{} cameras (only perspective ones are used)", gltf_camera.type),
@@ -909,7 +777,7 @@ GltfResult GltfReader::read() {
       if (node.mesh >= 0) read_mesh_node(current, result);
       read_light(current, result);
       read_camera(current, result);
-    } catch (const Problem& p) {
+    } catch (const GltfProblem& p) {
       problem(p.message);
     }
     for (auto it = node.children.rbegin(); it != node.children.rend(); ++it)
