@@ -86,6 +86,9 @@ std::vector<std::string> EncoderSettings::validate() const {
     } else if (mpeg1 && peak_bit_rate(*this) > level->max_bit_rate) {
       errors.push_back("bit rate exceeds what the MPEG-1 sequence header can carry (" +
                        std::to_string(level->max_bit_rate) + " bit/s)");
+    } else if (mpeg1 && vbv_buffer_bits > level->max_vbv_bits) {
+      errors.push_back("VBV buffer exceeds what the MPEG-1 sequence header can carry (" +
+                       std::to_string(level->max_vbv_bits) + " bits)");
     } else if (rate_control == RateControlMode::constant_bitrate) {
       const int macroblocks = round_up_16(width) / 16 * (round_up_16(height) / 16);
       const std::int64_t vbv = vbv_buffer_bits > 0 ? vbv_buffer_bits : std::min(level->max_vbv_bits, bit_rate);

@@ -627,6 +627,28 @@ TEST(MpegEncoder, ValidationRejectsMalformedSettingsWithClearMessages) {
             }).find("level"),
             std::string::npos);
   EXPECT_NE(errors_of([](EncoderSettings& s) { s.standard = VideoStandard::mpeg1; }).find("MPEG-1"), std::string::npos);
+  // MPEG-1's header: 0x3FFFF in bit_rate means "variable", and vbv_buffer_size has 10 bits.
+  auto mpeg1_cbr = [](EncoderSettings& s) {
+    s.standard = VideoStandard::mpeg1;
+    s.anchor_distance = 1;
+    s.rate_control = RateControlMode::constant_bitrate;
+  };
+  EXPECT_EQ(errors_of([&](EncoderSettings& s) {
+              mpeg1_cbr(s);
+              s.bit_rate = 0x3FFFE * 400;
+            }),
+            "");
+  EXPECT_NE(errors_of([&](EncoderSettings& s) {
+              mpeg1_cbr(s);
+              s.bit_rate = 0x3FFFE * 400 + 1;
+            }).find("MPEG-1 sequence header"),
+            std::string::npos);
+  EXPECT_NE(errors_of([&](EncoderSettings& s) {
+              mpeg1_cbr(s);
+              s.bit_rate = 4000000;
+              s.vbv_buffer_bits = 1024 * 16384;
+            }).find("VBV buffer exceeds"),
+            std::string::npos);
   EXPECT_NE(errors_of([](EncoderSettings& s) { s.fps_numerator = 29; }).find("frame rate"), std::string::npos);
   EXPECT_NE(errors_of([](EncoderSettings& s) { s.intra_dc_precision_bits = 11; }).find("DC precision"), std::string::npos);
   EXPECT_THROW(MpegEncoder([] {

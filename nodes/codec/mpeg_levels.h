@@ -22,8 +22,10 @@ inline constexpr MpegLevel kMpeg2Levels[] = {
     {"high", 0x44, 1920, 1152, 60, 62668800, 80000000, 9781248, 9, 5},
 };
 
-// MPEG-1 has no levels; these bound what its header fields can carry.
-inline constexpr MpegLevel kMpeg1Limits = {"", 0, 4095, 2800, 60, 1e12, 104857200, 1023 * 16384, 7, 7};
+// MPEG-1 has no levels; these bound what its header fields can carry: bit_rate in 18 bits of
+// 400 bit/s units, of which 0x3FFFF means "variable", and vbv_buffer_size in 10 bits of 16 kbit.
+// 2800 lines: slice start codes number at most 175 macroblock rows.
+inline constexpr MpegLevel kMpeg1Limits = {"", 0, 4095, 2800, 60, 1e12, 0x3FFFE * 400LL, 1023 * 16384LL, 7, 7};
 
 struct MpegFrameRate {
   int numerator, denominator, code;
