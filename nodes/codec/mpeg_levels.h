@@ -1,6 +1,7 @@
 #pragma once
 // What an MPEG stream may be: the MPEG-2 Main Profile levels (ISO/IEC 13818-2 Table 8-10 ff.),
 // the bounds of MPEG-1's header fields, and the frame rates both standards code (Table 6-4).
+// One table for both encoders (ours and the libavcodec baseline), so that their limits agree.
 #include <cstdint>
 
 namespace r2m::codec {
@@ -26,6 +27,14 @@ inline constexpr MpegLevel kMpeg2Levels[] = {
 // 400 bit/s units, of which 0x3FFFF means "variable", and vbv_buffer_size in 10 bits of 16 kbit.
 // 2800 lines: slice start codes number at most 175 macroblock rows.
 inline constexpr MpegLevel kMpeg1Limits = {"", 0, 4095, 2800, 60, 1e12, 0x3FFFE * 400LL, 1023 * 16384LL, 7, 7};
+
+// The level mpeg12enc.c writes for a picture size (it picks by size alone): the smallest that
+// holds it, High beyond.
+inline const MpegLevel& mpeg2_level_for_size(int width, int height) {
+  for (const MpegLevel& level : kMpeg2Levels)
+    if (width <= level.max_width && height <= level.max_height) return level;
+  return kMpeg2Levels[2];
+}
 
 struct MpegFrameRate {
   int numerator, denominator, code;

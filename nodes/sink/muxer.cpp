@@ -7,6 +7,8 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "nodes/codec/ffmpeg/av_error.h"
+
 extern "C" {
 #include <libavformat/avformat.h>
 #include <libavutil/dict.h>
@@ -16,11 +18,7 @@ extern "C" {
 namespace r2m::sink {
 namespace {
 
-std::string av_error_text(int error_code) {
-  char buffer[AV_ERROR_MAX_STRING_SIZE] = {};
-  av_strerror(error_code, buffer, sizeof buffer);
-  return buffer;
-}
+using codec::av_error_text;
 
 std::string lower_extension(const std::string& path) {
   const std::size_t slash = path.find_last_of('/');

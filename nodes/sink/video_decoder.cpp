@@ -8,6 +8,8 @@
 
 #include <fmt/format.h>
 
+#include "nodes/codec/ffmpeg/av_error.h"
+
 extern "C" {
 #include <libavcodec/avcodec.h>
 #include <libavformat/avformat.h>
@@ -18,11 +20,7 @@ extern "C" {
 namespace r2m::sink {
 namespace {
 
-std::string av_error_text(int error_code) {
-  char buffer[AV_ERROR_MAX_STRING_SIZE] = {};
-  av_strerror(error_code, buffer, sizeof buffer);
-  return buffer;
-}
+using codec::av_error_text;
 
 // av_log has one process-wide callback. Install ours once; it records messages for the
 // thread that is decoding (libav logs on the caller's thread with threads=1) and hands

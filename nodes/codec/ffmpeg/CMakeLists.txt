@@ -1,6 +1,6 @@
 # The decoupled baseline encoder: libavcodec's mpeg2video / mpeg1video with its own motion search,
 # and its node type `ffmpeg_encode`.
-add_library(r2m_ffmpeg_codec STATIC ffmpeg_encoder.cpp ffmpeg_encode.cpp)
+add_library(r2m_ffmpeg_codec STATIC av_error.cpp ffmpeg_encoder.cpp ffmpeg_encode.cpp)
 target_link_libraries(r2m_ffmpeg_codec PUBLIC r2m_deps r2m_graph PRIVATE PkgConfig::FFMPEG)
 
 # Decoding the streams back uses the sink stage's test utilities (nodes/sink/video_decoder.h).

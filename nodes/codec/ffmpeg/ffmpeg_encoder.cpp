@@ -8,6 +8,9 @@
 
 #include <fmt/format.h>
 
+#include "nodes/codec/ffmpeg/av_error.h"
+#include "nodes/codec/mpeg_levels.h"
+
 extern "C" {
 #include <libavcodec/avcodec.h>
 #include <libavutil/frame.h>
@@ -17,23 +20,9 @@ extern "C" {
 namespace r2m::codec {
 namespace {
 
-std::string av_error_text(int error_code) {
-  char buffer[AV_ERROR_MAX_STRING_SIZE] = {};
-  av_strerror(error_code, buffer, sizeof buffer);
-  return buffer;
-}
-
 const char* standard_name(VideoStandard standard) {
   return standard == VideoStandard::mpeg2 ? "MPEG-2" : "MPEG-1";
 }
-
-// frame_rate_code values of ISO/IEC 13818-2 Table 6-4 (and 11172-2) that both standards share.
-struct Rate {
-  std::int64_t numerator;
-  std::int64_t denominator;
-};
-constexpr Rate kMpegFrameRates[] = {{24000, 1001}, {24, 1}, {25, 1}, {30000, 1001},
-                                    {30, 1},       {50, 1}, {60000, 1001}, {60, 1}};
 
 bool same_rate(std::int64_t a_num, std::int64_t a_den, std::int64_t b_num, std::int64_t b_den) {
   return a_num * b_den == b_num * a_den;
@@ -41,7 +30,7 @@ bool same_rate(std::int64_t a_num, std::int64_t a_den, std::int64_t b_num, std::
 
 // MPEG-2 also codes frame_rate = table value * (ext_n + 1) / (ext_d + 1), ext_n < 4, ext_d < 32.
 bool representable_frame_rate(VideoStandard standard, int numerator, int denominator) {
-  for (const Rate& rate : kMpegFrameRates) {
+  for (const MpegFrameRate& rate : kMpegFrameRates) {
     if (same_rate(numerator, denominator, rate.numerator, rate.denominator)) return true;
     if (standard != VideoStandard::mpeg2) continue;
     for (int ext_n = 1; ext_n <= 4; ++ext_n)
@@ -52,26 +41,9 @@ bool representable_frame_rate(VideoStandard standard, int numerator, int denomin
   return false;
 }
 
-// Main Profile level limits of ISO/IEC 13818-2 Table 8-12/8-13, picked by picture size the
-// same way mpeg12enc.c picks the level it writes.
-struct Mpeg2Level {
-  const char* name;
-  std::int64_t max_bit_rate;
-  std::int64_t max_vbv_bits;
-};
-Mpeg2Level mpeg2_level_for(int width, int height) {
-  if (width <= 720 && height <= 576) return {"Main", 15'000'000, 1'835'008};
-  if (width <= 1440) return {"High-1440", 60'000'000, 7'340'032};
-  return {"High", 80'000'000, 9'781'248};
-}
-// MPEG-1's sequence header: bit_rate in an 18-bit field of 400 bit/s units (0x3FFFF means
-// variable), vbv_buffer_size in a 10-bit field of 16 kbit units.
-constexpr std::int64_t kMpeg1MaxBitRate = 0x3FFFE * 400LL;
-constexpr std::int64_t kMpeg1MaxVbvBits = 1023 * 16384LL;
-
 std::int64_t max_vbv_bits(const FfmpegEncoderSettings& s) {
-  return s.standard == VideoStandard::mpeg2 ? mpeg2_level_for(s.width, s.height).max_vbv_bits
-                                            : kMpeg1MaxVbvBits;
+  return s.standard == VideoStandard::mpeg2 ? mpeg2_level_for_size(s.width, s.height).max_vbv_bits
+                                            : kMpeg1Limits.max_vbv_bits;
 }
 
 // vbv_delay is a 16-bit count of 90 kHz ticks, so a buffer may hold at most 65535/90000 s
@@ -166,12 +138,12 @@ std::vector<SettingProblem> validate(const FfmpegEncoderSettings& s) {
       errors.push_back({"qscale", fmt::format("qscale is the MPEG-1 quantizer_scale: 1 to 31, got {}", s.qscale)});
   } else if (s.bit_rate > 0) {
     const std::int64_t max_rate = s.standard == VideoStandard::mpeg2
-                                      ? mpeg2_level_for(s.width, s.height).max_bit_rate
-                                      : kMpeg1MaxBitRate;
+                                      ? mpeg2_level_for_size(s.width, s.height).max_bit_rate
+                                      : kMpeg1Limits.max_bit_rate;
     if (s.bit_rate > max_rate)
       errors.push_back({"bitrate", s.standard == VideoStandard::mpeg2
                            ? fmt::format("bitrate {} exceeds the {} level limit of {} bit/s for {}x{}", s.bit_rate,
-                                         mpeg2_level_for(s.width, s.height).name, max_rate, s.width, s.height)
+                                         mpeg2_level_for_size(s.width, s.height).name, max_rate, s.width, s.height)
                            : fmt::format("bitrate {} exceeds MPEG-1's limit of {} bit/s", s.bit_rate, max_rate)});
     if (s.vbv_buffer_bits < 0)
       errors.push_back({"vbv_buffer", fmt::format("vbv_buffer (bits) must not be negative, got {}", s.vbv_buffer_bits)});

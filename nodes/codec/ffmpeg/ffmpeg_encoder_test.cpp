@@ -113,7 +113,7 @@ TEST(FfmpegEncoderValidation, RejectsMalformedSettingsWithReadableMessages) {
   EXPECT_TRUE(mentions(errors_for([](auto& s) { s.width = 130; }), "size", "multiples of 16"));
   EXPECT_TRUE(mentions(errors_for([](auto& s) { s.fps_numerator = 29; }), "fps", "frame rate of 29/1"));
   EXPECT_TRUE(errors_for([](auto& s) { s.fps_numerator = 30000; s.fps_denominator = 1001; }).empty());
-  EXPECT_TRUE(mentions(errors_for([](auto& s) { s.bit_rate = 20'000'000; }), "bitrate", "Main level limit"));
+  EXPECT_TRUE(mentions(errors_for([](auto& s) { s.bit_rate = 20'000'000; }), "bitrate", "main level limit"));
   EXPECT_TRUE(mentions(errors_for([](auto& s) { s.threads = 0; }), "threads", "threads"));
   EXPECT_TRUE(mentions(errors_for([](auto& s) { s.bit_rate = 1'000'000; s.vbv_buffer_bits = 900'000; }), "vbv_buffer",
                        "0.728 s"));
