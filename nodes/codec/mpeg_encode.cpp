@@ -15,8 +15,8 @@
 // | q_scale_type        | choice  | linear  | linear, nonlinear | MPEG-2 quantiser scale type                        |
 // | intra_vlc_format    | boolean | false   |                | Table B.15 for intra coefficients (MPEG-2)            |
 // | intra_dc_precision  | integer | 8       | 8..10          | intra DC precision in bits (MPEG-2; MPEG-1: 8)        |
-// | bitrate             | real    | 0       | 0..8e7         | CBR target in bit/s, schedulable; 0: constant qscale  |
-// | vbv_buffer          | real    | 0       | 0..1e8         | CBR VBV buffer bits; 0: one second, level-capped      |
+// | bitrate             | real    | 0       | 0..104856800   | CBR target in bit/s, schedulable; 0: constant qscale  |
+// | vbv_buffer          | real    | 0       | 0..16760832    | CBR VBV buffer bits; 0: one second, level-capped      |
 // | qscale_step         | integer | 0       | 0..31          | CBR: most quantiser_scale_code change per picture, re-codes included (0: any) |
 // | gop.n               | integer | 12      | 1..1000        | pictures from one I-picture to the next               |
 // | gop.m               | integer | 3       | 1..17          | anchor distance; M - 1 B-pictures between anchors     |
@@ -67,31 +67,15 @@
 #include "nodes/camera/eye_rays.h"
 #include "nodes/codec/ffmpeg/coded_pictures_payload.h"
 #include "nodes/codec/mpeg_encoder.h"
+#include "nodes/codec/mpeg_levels.h"
+#include "nodes/codec/mpeg_parameters.h"
+#include "nodes/codec/picture_stats.h"
 #include "nodes/image/images.h"
 #include "nodes/perceptual/adaptive_quantisation.h"
 #include "nodes/perceptual/luma_dct_payload.h"
 
 namespace r2m::codec {
 namespace {
-
-// The pipeline's frame rate as the fraction MPEG codes: integers, or the NTSC n*1000/1001.
-void set_frame_rate(double fps, EncoderSettings& settings) {
-  const double whole = std::round(fps);
-  if (std::abs(fps - whole) < 1e-6) {
-    settings.fps_numerator = static_cast<int>(whole);
-    settings.fps_denominator = 1;
-    return;
-  }
-  const double ntsc = std::round(fps * 1.001);
-  if (std::abs(fps - ntsc * 1000.0 / 1001.0) < 1e-3) {
-    settings.fps_numerator = static_cast<int>(ntsc) * 1000;
-    settings.fps_denominator = 1001;
-    return;
-  }
-  // Not a rate MPEG codes: validate() says so with this fraction.
-  settings.fps_numerator = static_cast<int>(std::lround(fps * 1000.0));
-  settings.fps_denominator = 1000;
-}
 
 EncoderSettings settings_from(const graph::NodeSetup& setup) {
   const graph::ParameterSet& p = setup.parameters;
@@ -100,7 +84,9 @@ EncoderSettings settings_from(const graph::NodeSetup& setup) {
   settings.standard = p.string("standard") == "mpeg1" ? VideoStandard::mpeg1 : VideoStandard::mpeg2;
   settings.width = pipeline.width;
   settings.height = pipeline.height;
-  set_frame_rate(pipeline.fps, settings);
+  const FrameRateFraction fps = mpeg_frame_rate(pipeline.fps);
+  settings.fps_numerator = fps.numerator;
+  settings.fps_denominator = fps.denominator;
   settings.qscale = static_cast<int>(p.integer("qscale"));
   settings.nonlinear_qscale = p.string("q_scale_type") == "nonlinear";
   settings.intra_vlc_format = p.boolean("intra_vlc_format");
@@ -185,19 +171,13 @@ class MpegEncode : public graph::Node {
     double bits = 0.0;
     for (std::size_t i = 0; i < result.pictures.size(); ++i) {
       const CodedPicture& picture = result.pictures[i];
-      const double picture_bits = 8.0 * static_cast<double>(picture.bytes.size());
-      bits += picture_bits;
-      context.frame_stat("picture_type", std::string(1, picture.picture_type), picture.display_index);
-      context.frame_stat("bits", picture_bits, picture.display_index);
-      context.frame_stat("qscale", static_cast<double>(picture.quantiser_scale), picture.display_index);
-      context.frame_stat("psnr_y", picture.psnr_y, picture.display_index);
+      bits += report_picture(context, picture);
       if (picture.repeated) context.frame_stat("repeated", 1.0, picture.display_index);
       reconstructions->display_indices.push_back(picture.display_index);
       reconstructions->frames.push_back(result.reconstructions[i]);
     }
     stream->pictures = std::move(result.pictures);
-    context.counter("pictures", static_cast<double>(stream->pictures.size()));
-    context.counter("bits", bits);
+    report_message(context, stream->pictures.size(), bits);
     context.output<CodedPictures>("stream", std::move(stream));
     // The luma DCT depends only on the frame and the quantiser in force: keyed by both, an
     // unchanged frame at an unchanged qscale lets the perceptual chain downstream be cached.
@@ -226,31 +206,25 @@ const graph::NodeDescriptor& mpeg_encode_descriptor() {
                   graph::port<LumaDct>("luma_dct_quantised",
                                        "this frame's luma DCT c and its intra-quantised version c~, published at once"),
                   graph::port<Reconstructions>("reconstruction", "reconstructions of the pictures in `stream`")},
-      .parameters = {{.name = "standard", .kind = graph::ParamKind::choice, .default_value = "mpeg2",
-                      .choices = {"mpeg2", "mpeg1"}, .doc = "which video standard to code (MPEG-1: I and P only)"},
-                     {.name = "qscale", .kind = graph::ParamKind::integer, .default_value = "16", .min = 1, .max = 112,
-                      .doc = "quantiser_scale (the paper's qscale): linear 2..62 even, non-linear 1..112"},
+      .parameters = {mpeg_parameters::standard("which video standard to code (MPEG-1: I and P only)"),
+                     mpeg_parameters::qscale("quantiser_scale (the paper's qscale): linear 2..62 even, non-linear 1..112"),
                      {.name = "q_scale_type", .kind = graph::ParamKind::choice, .default_value = "linear",
                       .choices = {"linear", "nonlinear"}, .doc = "MPEG-2 quantiser scale type"},
                      {.name = "intra_vlc_format", .kind = graph::ParamKind::boolean, .default_value = "false",
                       .doc = "code intra coefficients with Table B.15 (MPEG-2)"},
                      {.name = "intra_dc_precision", .kind = graph::ParamKind::integer, .default_value = "8", .min = 8,
                       .max = 10, .doc = "intra DC precision in bits (MPEG-2; MPEG-1 is 8)"},
-                     {.name = "bitrate", .kind = graph::ParamKind::real, .default_value = "0", .min = 0, .max = 8e7,
-                      .doc = "CBR target in bit/s (a schedule follows a bandwidth trace); 0 codes at constant qscale",
-                      .schedulable = true},
-                     {.name = "vbv_buffer", .kind = graph::ParamKind::real, .default_value = "0", .min = 0, .max = 1e8,
-                      .doc = "CBR VBV buffer in bits; 0: one second of stream, capped by the level"},
+                     mpeg_parameters::bitrate(
+                         "CBR target in bit/s (a schedule follows a bandwidth trace); 0 codes at constant qscale",
+                         /*schedulable=*/true),
+                     mpeg_parameters::vbv_buffer("CBR VBV buffer in bits; 0: one second of stream, capped by the level"),
                      {.name = "qscale_step", .kind = graph::ParamKind::integer, .default_value = "0", .min = 0,
                       .max = 31,
                       .doc = "CBR: the most quantiser_scale_code may change from one picture to the next; a picture the "
                              "VBV cannot hold within it is coded with less or repeated (0: no limit)"},
-                     {.name = "gop.n", .kind = graph::ParamKind::integer, .default_value = "12", .min = 1, .max = 1000,
-                      .doc = "pictures from one I-picture to the next"},
-                     {.name = "gop.m", .kind = graph::ParamKind::integer, .default_value = "3", .min = 1, .max = 17,
-                      .doc = "anchor distance: M - 1 B-pictures between I/P-pictures"},
-                     {.name = "gop.closed", .kind = graph::ParamKind::boolean, .default_value = "false",
-                      .doc = "closed GOPs: B-pictures before an I-picture predict backward only"},
+                     mpeg_parameters::gop_n(),
+                     mpeg_parameters::gop_m(),
+                     mpeg_parameters::gop_closed("closed GOPs: B-pictures before an I-picture predict backward only"),
                      {.name = "motion.candidates", .kind = graph::ParamKind::integer, .default_value = "5", .min = 1,
                       .max = 7, .doc = "candidate vectors (dominant, median, mean, zero, neighbours) tried per reference"},
                      {.name = "motion.refine", .kind = graph::ParamKind::boolean, .default_value = "true",

@@ -2,6 +2,7 @@
 // What an MPEG stream may be: the MPEG-2 Main Profile levels (ISO/IEC 13818-2 Table 8-10 ff.),
 // the bounds of MPEG-1's header fields, and the frame rates both standards code (Table 6-4).
 // One table for both encoders (ours and the libavcodec baseline), so that their limits agree.
+#include <cmath>
 #include <cstdint>
 
 namespace r2m::codec {
@@ -48,6 +49,19 @@ inline int frame_rate_code(int numerator, int denominator) {
     if (static_cast<std::int64_t>(rate.numerator) * denominator == static_cast<std::int64_t>(numerator) * rate.denominator)
       return rate.code;
   return 0;
+}
+
+// A pipeline's frame rate as the fraction MPEG codes: integers, or the NTSC n*1000/1001. A
+// rate MPEG does not code comes back as n/1000, for the settings check to name.
+struct FrameRateFraction {
+  int numerator, denominator;
+};
+inline FrameRateFraction mpeg_frame_rate(double fps) {
+  const double whole = std::round(fps);
+  if (std::abs(fps - whole) < 1e-6) return {static_cast<int>(whole), 1};
+  const double ntsc = std::round(fps * 1.001);
+  if (std::abs(fps - ntsc * 1000.0 / 1001.0) < 1e-3) return {static_cast<int>(ntsc) * 1000, 1001};
+  return {static_cast<int>(std::lround(fps * 1000.0)), 1000};
 }
 
 }  // namespace r2m::codec

@@ -7,9 +7,9 @@
 // | parameter   | type    | default | range     | doc                                                     |
 // |-------------|---------|---------|-----------|---------------------------------------------------------|
 // | standard    | choice  | mpeg2   | mpeg2, mpeg1 | which video standard to code                         |
-// | qscale      | integer | 16      | 1..62     | quantiser_scale: MPEG-2 2..62 even, MPEG-1 1..31        |
-// | bitrate     | real    | 0       | 0..1e8    | CBR target in bit/s; 0 codes at constant qscale         |
-// | vbv_buffer  | real    | 0       | 0..1e8    | CBR VBV buffer in bits; 0: half a second, level-capped  |
+// | qscale      | integer | 16      | 1..112    | quantiser_scale, linear only: MPEG-2 2..62 even, MPEG-1 1..31 |
+// | bitrate     | real    | 0       | 0..104856800 | CBR target in bit/s; 0 codes at constant qscale         |
+// | vbv_buffer  | real    | 0       | 0..16760832 | CBR VBV buffer in bits; 0: half a second, level-capped  |
 // | gop.n       | integer | 12      | 1..1000   | pictures from one I-picture to the next                 |
 // | gop.m       | integer | 3       | 1..17     | anchor distance; M - 1 B-pictures between anchors       |
 // | gop.closed  | boolean | false   |           | closed GOPs (no B-picture predicts across a GOP start)  |
@@ -32,29 +32,13 @@
 #include "graph/node.h"
 #include "nodes/codec/ffmpeg/coded_pictures_payload.h"
 #include "nodes/codec/ffmpeg/ffmpeg_encoder.h"
+#include "nodes/codec/mpeg_levels.h"
+#include "nodes/codec/mpeg_parameters.h"
+#include "nodes/codec/picture_stats.h"
 #include "nodes/image/images.h"
 
 namespace r2m::codec {
 namespace {
-
-// The pipeline's frame rate as the fraction MPEG codes: integers, or the NTSC n*1000/1001.
-void set_frame_rate(double fps, FfmpegEncoderSettings& settings) {
-  const double whole = std::round(fps);
-  if (std::abs(fps - whole) < 1e-6) {
-    settings.fps_numerator = static_cast<int>(whole);
-    settings.fps_denominator = 1;
-    return;
-  }
-  const double ntsc = std::round(fps * 1.001);
-  if (std::abs(fps - ntsc * 1000.0 / 1001.0) < 1e-3) {
-    settings.fps_numerator = static_cast<int>(ntsc) * 1000;
-    settings.fps_denominator = 1001;
-    return;
-  }
-  // Not a rate MPEG codes: validate() will say so with this fraction.
-  settings.fps_numerator = static_cast<int>(std::lround(fps * 1000.0));
-  settings.fps_denominator = 1000;
-}
 
 FfmpegEncoderSettings settings_from(const graph::NodeSetup& setup) {
   const graph::ParameterSet& parameters = setup.parameters;
@@ -62,7 +46,9 @@ FfmpegEncoderSettings settings_from(const graph::NodeSetup& setup) {
   settings.standard = parameters.string("standard") == "mpeg1" ? VideoStandard::mpeg1 : VideoStandard::mpeg2;
   settings.width = setup.pipeline->width;
   settings.height = setup.pipeline->height;
-  set_frame_rate(setup.pipeline->fps, settings);
+  const FrameRateFraction fps = mpeg_frame_rate(setup.pipeline->fps);
+  settings.fps_numerator = fps.numerator;
+  settings.fps_denominator = fps.denominator;
   settings.gop_n = static_cast<int>(parameters.integer("gop.n"));
   settings.gop_m = static_cast<int>(parameters.integer("gop.m"));
   settings.closed_gop = parameters.boolean("gop.closed");
@@ -94,16 +80,8 @@ class FfmpegEncode : public graph::Node {
       for (CodedPicture& picture : rest.pictures) stream->pictures.push_back(std::move(picture));
     }
     double bits = 0.0;
-    for (const CodedPicture& picture : stream->pictures) {
-      const double picture_bits = 8.0 * static_cast<double>(picture.bytes.size());
-      bits += picture_bits;
-      context.frame_stat("picture_type", std::string(1, picture.picture_type), picture.display_index);
-      context.frame_stat("bits", picture_bits, picture.display_index);
-      context.frame_stat("qscale", static_cast<double>(picture.quantiser_scale), picture.display_index);
-      context.frame_stat("psnr_y", picture.psnr_y, picture.display_index);
-    }
-    context.counter("pictures", static_cast<double>(stream->pictures.size()));
-    context.counter("bits", bits);
+    for (const CodedPicture& picture : stream->pictures) bits += report_picture(context, picture);
+    report_message(context, stream->pictures.size(), bits);
     context.output<CodedPictures>("stream", std::move(stream));
   }
 
@@ -119,20 +97,14 @@ const graph::NodeDescriptor& ffmpeg_encode_descriptor() {
       .doc = "libavcodec mpeg2video/mpeg1video with its own motion search: the decoupled baseline",
       .inputs = {graph::port<image::DisplayFrame>("frame", "the displayed frame to code")},
       .outputs = {graph::port<CodedPictures>("stream", "pictures that became ready, in decode order")},
-      .parameters = {{.name = "standard", .kind = graph::ParamKind::choice, .default_value = "mpeg2",
-                      .choices = {"mpeg2", "mpeg1"}, .doc = "which video standard to code"},
-                     {.name = "qscale", .kind = graph::ParamKind::integer, .default_value = "16", .min = 1, .max = 62,
-                      .doc = "quantiser_scale (the paper's qscale): MPEG-2 2..62 even, MPEG-1 1..31"},
-                     {.name = "bitrate", .kind = graph::ParamKind::real, .default_value = "0", .min = 0, .max = 1e8,
-                      .doc = "CBR target in bit/s; 0 codes at constant qscale"},
-                     {.name = "vbv_buffer", .kind = graph::ParamKind::real, .default_value = "0", .min = 0, .max = 1e8,
-                      .doc = "CBR VBV buffer in bits; 0: half a second of stream, capped by the level"},
-                     {.name = "gop.n", .kind = graph::ParamKind::integer, .default_value = "12", .min = 1, .max = 1000,
-                      .doc = "pictures from one I-picture to the next"},
-                     {.name = "gop.m", .kind = graph::ParamKind::integer, .default_value = "3", .min = 1, .max = 17,
-                      .doc = "anchor distance: M - 1 B-pictures between I/P-pictures"},
-                     {.name = "gop.closed", .kind = graph::ParamKind::boolean, .default_value = "false",
-                      .doc = "closed GOPs: no B-picture predicts across a GOP start"},
+      .parameters = {mpeg_parameters::standard(),
+                     mpeg_parameters::qscale(
+                         "quantiser_scale (the paper's qscale), linear scale type only: MPEG-2 2..62 even, MPEG-1 1..31"),
+                     mpeg_parameters::bitrate("CBR target in bit/s; 0 codes at constant qscale", /*schedulable=*/false),
+                     mpeg_parameters::vbv_buffer("CBR VBV buffer in bits; 0: half a second of stream, capped by the level"),
+                     mpeg_parameters::gop_n(),
+                     mpeg_parameters::gop_m(),
+                     mpeg_parameters::gop_closed("closed GOPs: no B-picture predicts across a GOP start"),
                      {.name = "motion_est", .kind = graph::ParamKind::choice, .default_value = "epzs",
                       .choices = {"epzs", "zero"}, .doc = "FFmpeg's EPZS motion search, or zero vectors only"},
                      {.name = "threads", .kind = graph::ParamKind::integer, .default_value = "1", .min = 1, .max = 64,
