@@ -32,4 +32,27 @@ class HaltonSequence {
   std::vector<std::uint32_t> offsets_;
 };
 
+// The plain radical inverse of `index` in `base` (no scrambling), in single precision: the
+// first dimensions of small fixed point sets such as the direct-light anchors' Halton points.
+inline float radical_inverse(std::uint32_t index, std::uint32_t base) {
+  const float inverse_base = 1.0f / static_cast<float>(base);
+  float result = 0.0f, factor = inverse_base;
+  while (index > 0) {
+    result += static_cast<float>(index % base) * factor;
+    index /= base;
+    factor *= inverse_base;
+  }
+  return result;
+}
+
+// Base 2 by reversing the bits (van der Corput): exact, the Hammersley points' second coordinate.
+inline float radical_inverse_base2(std::uint32_t bits) {
+  bits = (bits << 16u) | (bits >> 16u);
+  bits = ((bits & 0x55555555u) << 1u) | ((bits & 0xAAAAAAAAu) >> 1u);
+  bits = ((bits & 0x33333333u) << 2u) | ((bits & 0xCCCCCCCCu) >> 2u);
+  bits = ((bits & 0x0F0F0F0Fu) << 4u) | ((bits & 0xF0F0F0F0u) >> 4u);
+  bits = ((bits & 0x00FF00FFu) << 8u) | ((bits & 0xFF00FF00u) >> 8u);
+  return static_cast<float>(bits) * 0x1.0p-32f;
+}
+
 }  // namespace r2m::light

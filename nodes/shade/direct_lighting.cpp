@@ -5,23 +5,9 @@
 #include <limits>
 #include <numbers>
 
+#include "nodes/light/halton.h"
+
 namespace r2m::shade {
-
-namespace {
-
-// Radical inverse in base 2 and 3: the first two Halton dimensions.
-float radical_inverse(std::uint32_t index, std::uint32_t base) {
-  const float inverse_base = 1.0f / static_cast<float>(base);
-  float result = 0.0f, factor = inverse_base;
-  while (index > 0) {
-    result += static_cast<float>(index % base) * factor;
-    index /= base;
-    factor *= inverse_base;
-  }
-  return result;
-}
-
-}  // namespace
 
 float blinn_phong(const glm::vec3& normal, const glm::vec3& to_light, const glm::vec3& to_viewer, float shininess) {
   const glm::vec3 half = to_light + to_viewer;
@@ -50,8 +36,8 @@ std::vector<light::Vpl> sample_emitters(const scene::Scene& scene, const scene::
     const glm::vec3 b = glm::vec3(transform * glm::vec4(object.mesh.positions[corners.y], 1.0f));
     const glm::vec3 c = glm::vec3(transform * glm::vec4(object.mesh.positions[corners.z], 1.0f));
     // Uniform point on the triangle from two Halton dimensions (square-root warp).
-    const float s = std::sqrt(radical_inverse(static_cast<std::uint32_t>(i) + 1, 2));
-    const float t = radical_inverse(static_cast<std::uint32_t>(i) + 1, 3);
+    const float s = std::sqrt(light::radical_inverse(static_cast<std::uint32_t>(i) + 1, 2));
+    const float t = light::radical_inverse(static_cast<std::uint32_t>(i) + 1, 3);
     const glm::vec3 position = (1.0f - s) * a + s * (1.0f - t) * b + s * t * c;
     const glm::vec3 normal = glm::normalize(glm::cross(b - a, c - a));
     const float radiance_luminance = light::luminance(emitter.radiance);

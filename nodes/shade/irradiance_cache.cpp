@@ -8,6 +8,7 @@
 #include <oneapi/tbb/enumerable_thread_specific.h>
 #include <oneapi/tbb/parallel_for.h>
 
+#include "nodes/light/halton.h"
 #include "nodes/light/vpl.h"
 #include "nodes/shade/tile_lightcut.h"
 
@@ -20,15 +21,6 @@ struct IrradianceCache::View {
 };
 
 namespace {
-
-float radical_inverse_base2(std::uint32_t bits) {
-  bits = (bits << 16u) | (bits >> 16u);
-  bits = ((bits & 0x55555555u) << 1u) | ((bits & 0xAAAAAAAAu) >> 1u);
-  bits = ((bits & 0x33333333u) << 2u) | ((bits & 0xCCCCCCCCu) >> 2u);
-  bits = ((bits & 0x0F0F0F0Fu) << 4u) | ((bits & 0xF0F0F0F0u) >> 4u);
-  bits = ((bits & 0x00FF00FFu) << 8u) | ((bits & 0xFF00FF00u) >> 8u);
-  return static_cast<float>(bits) * 0x1.0p-32f;
-}
 
 // Harmonic mean distance to the surfaces seen from a point (Ward's R_i), from `ray_count`
 // cosine-distributed rays of a fixed Hammersley pattern in the geometric normal's frame.
@@ -44,7 +36,7 @@ float harmonic_mean_distance(const accel::AccelState& accel, const glm::vec3& po
     for (int lane = 0; lane < 16; ++lane) {
       const int i = start + lane;
       const float u = (static_cast<float>(i) + 0.5f) / static_cast<float>(ray_count);
-      const float v = radical_inverse_base2(static_cast<std::uint32_t>(i));
+      const float v = light::radical_inverse_base2(static_cast<std::uint32_t>(i));
       const float radius = std::sqrt(u);
       const float angle = 2.0f * std::numbers::pi_v<float> * v;
       const glm::vec3 direction = frame.tangent * (radius * std::cos(angle)) +

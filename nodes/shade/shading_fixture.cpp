@@ -4,24 +4,10 @@
 #include <numbers>
 
 #include "nodes/camera/eye_ray_tracing.h"
+#include "nodes/light/halton.h"
 #include "nodes/shade/direct_lighting.h"
 
 namespace r2m::shade::fixture {
-namespace {
-
-float radical_inverse(std::uint32_t index, std::uint32_t base) {
-  const float inverse_base = 1.0f / static_cast<float>(base);
-  float result = 0.0f, factor = inverse_base;
-  while (index > 0) {
-    result += static_cast<float>(index % base) * factor;
-    index /= base;
-    factor *= inverse_base;
-  }
-  return result;
-}
-
-}  // namespace
-
 std::vector<light::Vpl> direct_lit_anchors(const accel::AccelState& accel, int count, int emitter_samples) {
   const scene::Scene& scene = accel.scene();
   struct Triangle {
@@ -54,8 +40,8 @@ std::vector<light::Vpl> direct_lit_anchors(const accel::AccelState& accel, int c
     const double u = (static_cast<double>(i) + 0.5) / count * area;
     const std::size_t k = std::min<std::size_t>(
         static_cast<std::size_t>(std::lower_bound(cdf.begin(), cdf.end(), u) - cdf.begin()), triangles.size() - 1);
-    const float s = std::sqrt(radical_inverse(static_cast<std::uint32_t>(i) + 1, 2));
-    const float t = radical_inverse(static_cast<std::uint32_t>(i) + 1, 3);
+    const float s = std::sqrt(light::radical_inverse(static_cast<std::uint32_t>(i) + 1, 2));
+    const float t = light::radical_inverse(static_cast<std::uint32_t>(i) + 1, 3);
     const glm::vec3 normal = scene.objects[triangles[k].object].mesh.geometric_normal(triangles[k].triangle);
     const accel::SurfaceHit hit =
         accel.surface(triangles[k].object, triangles[k].triangle, s * (1.0f - t), s * t, -normal, 1.0f, 0.0f);
