@@ -32,6 +32,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <string>
@@ -43,6 +44,7 @@
 #include <nlohmann/json.hpp>
 #include <yaml-cpp/yaml.h>
 
+#include "app/compare/image_files.h"
 #include "nodes/sink/video_decoder.h"
 #include "bench/pipeline_rewrite.h"
 #include "bench/machine.h"
@@ -165,15 +167,8 @@ YAML::Node with_second_encoder(YAML::Node pipeline) {
 // Fraction of lit pixels whose |Y - Y_truth| exceeds the threshold that steered them, frames 1..
 double exceeding_fraction(const fs::path& run, const fs::path& truth, int frames) {
   const auto read = [](const fs::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::string magic;
-    int width = 0, height = 0;
-    double scale = 0;
-    in >> magic >> width >> height >> scale;
-    in.get();
-    std::vector<float> values(static_cast<std::size_t>(width) * height * (magic == "PF" ? 3 : 1));
-    in.read(reinterpret_cast<char*>(values.data()), static_cast<std::streamsize>(values.size() * sizeof(float)));
-    return values;
+    std::optional<r2m::app::FloatImage> image = r2m::app::read_pfm(path);
+    return image ? std::move(image->pixels) : std::vector<float>{};
   };
   std::size_t lit = 0, exceeding = 0;
   for (int frame = 1; frame < frames; ++frame) {

@@ -12,12 +12,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "app/compare/image_files.h"
 #include "nodes/perceptual/threshold_maps.h"
 #include "nodes/perceptual/threshold_model.h"
 
@@ -25,26 +26,11 @@ namespace {
 
 using namespace r2m;
 
-struct Radiance {
-  int width = 0;
-  int height = 0;
-  std::vector<float> rgb;  // rows top to bottom
-};
-
-Radiance read_pfm(const std::string& path) {
-  std::ifstream file(path, std::ios::binary);
-  std::string magic;
-  Radiance image;
-  double scale = 0.0;
-  file >> magic >> image.width >> image.height >> scale;
-  file.get();
-  if (!file || magic != "PF" || scale >= 0.0) throw std::runtime_error(path + ": not a little-endian RGB PFM");
-  image.rgb.resize(static_cast<std::size_t>(image.width) * image.height * 3);
-  const std::size_t row_floats = static_cast<std::size_t>(image.width) * 3;
-  for (int row = image.height - 1; row >= 0; --row)  // PFM stores the bottom row first
-    file.read(reinterpret_cast<char*>(image.rgb.data() + row * row_floats), row_floats * sizeof(float));
-  if (!file) throw std::runtime_error(path + ": truncated");
-  return image;
+// An RGB radiance PFM as r2m run --dump aux writes it.
+app::FloatImage read_radiance(const std::string& path) {
+  std::optional<app::FloatImage> image = app::read_pfm(path);
+  if (!image || image->channels != 3) throw std::runtime_error(path + ": not an RGB PFM");
+  return std::move(*image);
 }
 
 codec::LumaDct transform(const std::vector<float>& codes, int width, int height, int qscale) {
@@ -86,14 +72,14 @@ int main(int argc, char** argv) {
   }
   const image::ToneCurve tone;  // tonemap's defaults: exposure 1, gamma 2.2
   for (int a = 1; a < argc; ++a) {
-    const Radiance radiance = read_pfm(argv[a]);
+    const app::FloatImage radiance = read_radiance(argv[a]);
     const int width = radiance.width;
     const int height = radiance.height;
     if (width % 8 || height % 8) throw std::runtime_error("frame is not whole 8x8 blocks");
     std::vector<float> codes(static_cast<std::size_t>(width) * height);
     std::vector<float> luminance(codes.size());
     for (std::size_t p = 0; p < codes.size(); ++p) {
-      const float r = radiance.rgb[3 * p], g = radiance.rgb[3 * p + 1], b = radiance.rgb[3 * p + 2];
+      const float r = radiance.pixels[3 * p], g = radiance.pixels[3 * p + 1], b = radiance.pixels[3 * p + 2];
       luminance[p] = 0.2126f * r + 0.7152f * g + 0.0722f * b;
       const float luma = 0.299f * tone.encode(r) + 0.587f * tone.encode(g) + 0.114f * tone.encode(b);
       codes[p] = std::clamp(std::round(16.0f + 219.0f * luma), 0.0f, 255.0f);

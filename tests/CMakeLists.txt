@@ -1,9 +1,9 @@
 # Cross-node tests: they run the built r2m program, so they depend on it.
 if(TARGET r2m_sink)
-  r2m_test(golden_pipeline_test SOURCES golden_pipeline_test.cpp LIBS r2m_sink r2m_deps LABEL integration)
+  r2m_test(golden_pipeline_test SOURCES golden_pipeline_test.cpp LIBS r2m_sink r2m_app r2m_deps LABEL integration)
   target_compile_definitions(golden_pipeline_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
   add_dependencies(golden_pipeline_test r2m)
-  r2m_test(gltf_pipeline_test SOURCES gltf_pipeline_test.cpp LIBS r2m_deps LABEL integration)
+  r2m_test(gltf_pipeline_test SOURCES gltf_pipeline_test.cpp LIBS r2m_app r2m_deps LABEL integration)
   target_compile_definitions(gltf_pipeline_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
   add_dependencies(gltf_pipeline_test r2m)
 endif()

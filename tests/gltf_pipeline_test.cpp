@@ -2,8 +2,10 @@
 // colours, the file's own lights), and a file the loader cannot read faithfully is refused with
 // the name of what it lacks (exit code 2).
 #include <gtest/gtest.h>
-#include <stb_image.h>
 
+#include <optional>
+
+#include "app/compare/image_files.h"
 #include "tests/gltf_builder.h"
 #include "tests/test_support.h"
 
@@ -57,15 +59,14 @@ Image render(const TemporaryFolder& folder, const GltfBuilder& gltf, const std::
                                                 "' --quiet --save-frames --out '" + (folder.path() / "out").string() + "'");
   if (result_out) *result_out = result;
   Image image;
-  int channels = 0;
-  unsigned char* pixels =
-      stbi_load((folder.path() / "out/frames/0000.png").c_str(), &image.width, &image.height, &channels, 3);
-  if (!pixels) {
+  const std::optional<app::RgbImage> frame = app::read_png(folder.path() / "out/frames/0000.png");
+  if (!frame) {
     ADD_FAILURE() << "no frame: " << result.output;
     return image;
   }
-  image.rgb.assign(pixels, pixels + 3 * image.width * image.height);
-  stbi_image_free(pixels);
+  image.width = frame->width;
+  image.height = frame->height;
+  image.rgb = frame->pixels;
   return image;
 }
 

@@ -4,8 +4,11 @@
 // optimisation would break. Bit-exactness is asserted only between runs of one build
 // (rerun, thread count), which is the determinism the product promises.
 #include <gtest/gtest.h>
-#include <stb_image.h>
 
+#include <cmath>
+#include <optional>
+
+#include "app/compare/image_files.h"
 #include "nodes/sink/video_decoder.h"
 #include "tests/test_support.h"
 
@@ -19,17 +22,13 @@ using testing::TemporaryFolder;
 constexpr int kFrames = 10;
 const char* kSmall = "--frames 10 --resolution 128x128 --quiet";
 
-// Luma of an RGB PNG as the tonemap node computes it (BT.601, studio range).
+// Luma of an RGB PNG as the tonemap node computes it (BT.601, studio range), rounded.
 image::YuvFrame luma_of_png(const std::filesystem::path& path) {
-  int width = 0, height = 0, channels = 0;
-  unsigned char* rgb = stbi_load(path.c_str(), &width, &height, &channels, 3);
+  const std::optional<app::RgbImage> rgb = app::read_png(path);
   if (!rgb) throw std::runtime_error("cannot read " + path.string());
-  image::YuvFrame frame(width, height);
-  for (int i = 0; i < width * height; ++i) {
-    const float y = 16.0f + 219.0f * (0.299f * rgb[3 * i] + 0.587f * rgb[3 * i + 1] + 0.114f * rgb[3 * i + 2]) / 255.0f;
-    frame.y[i] = static_cast<std::uint8_t>(std::lround(y));
-  }
-  stbi_image_free(rgb);
+  image::YuvFrame frame(rgb->width, rgb->height);
+  const std::vector<float> luma = app::studio_luma(*rgb);
+  for (std::size_t i = 0; i < luma.size(); ++i) frame.y[i] = static_cast<std::uint8_t>(std::lround(luma[i]));
   return frame;
 }
 

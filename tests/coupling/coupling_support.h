@@ -6,10 +6,12 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "app/compare/image_files.h"
 #include "nodes/sink/video_decoder.h"
 #include "tests/test_support.h"
 
@@ -59,22 +61,11 @@ inline Run run_pipeline(const std::string& pipeline, const RunSettings& settings
   return run;
 }
 
-// A little-endian PFM, values as stored (the tests compare images of one layout only).
-inline std::vector<float> read_pfm(const std::filesystem::path& path, int* channels_out = nullptr) {
-  std::ifstream in(path, std::ios::binary);
-  std::string magic;
-  int width = 0, height = 0;
-  double scale = 0;
-  in >> magic >> width >> height >> scale;
-  in.get();
-  if (!in || (magic != "PF" && magic != "Pf") || width <= 0 || height <= 0 || scale >= 0)
-    throw std::runtime_error("not a little-endian PFM: " + path.string());
-  const int channels = magic == "PF" ? 3 : 1;
-  if (channels_out) *channels_out = channels;
-  std::vector<float> values(static_cast<std::size_t>(width) * height * channels);
-  in.read(reinterpret_cast<char*>(values.data()), static_cast<std::streamsize>(values.size() * sizeof(float)));
-  if (!in) throw std::runtime_error("truncated PFM: " + path.string());
-  return values;
+// An aux buffer the run must have written, as r2m compare reads it.
+inline std::vector<float> read_pfm(const std::filesystem::path& path) {
+  std::optional<app::FloatImage> image = app::read_pfm(path);
+  if (!image) throw std::runtime_error("missing PFM: " + path.string());
+  return std::move(image->pixels);
 }
 
 inline std::filesystem::path aux(const Run& run, int frame, const std::string& name) {

@@ -4,7 +4,7 @@ r2m_test(robustness_failure_test SOURCES failure_injection_test.cpp LIBS r2m_sin
 target_compile_definitions(robustness_failure_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
 add_dependencies(robustness_failure_test r2m)
 
-r2m_test(robustness_stress_test SOURCES numerical_stress_test.cpp LIBS r2m_sink r2m_deps)
+r2m_test(robustness_stress_test SOURCES numerical_stress_test.cpp LIBS r2m_sink r2m_app r2m_deps)
 target_compile_definitions(robustness_stress_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
 add_dependencies(robustness_stress_test r2m)
 

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <set>
 #include <stdexcept>
 #include <string>
@@ -11,31 +12,18 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "app/compare/image_files.h"
 #include "tests/test_support.h"
 
 namespace r2m::stress {
 
-struct FloatImage {
-  int width = 0;
-  int height = 0;
-  int channels = 0;
-  std::vector<float> values;  // rows as stored (bottom to top); the tests only compare images
-};
+using app::FloatImage;
 
+// An aux buffer the run must have written.
 inline FloatImage read_pfm(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::string magic;
-  FloatImage image;
-  double scale = 0;
-  in >> magic >> image.width >> image.height >> scale;
-  in.get();  // the single whitespace byte before the raster
-  if (!in || (magic != "PF" && magic != "Pf") || image.width <= 0 || image.height <= 0 || scale >= 0)
-    throw std::runtime_error("not a little-endian PFM: " + path.string());
-  image.channels = magic == "PF" ? 3 : 1;
-  image.values.resize(static_cast<std::size_t>(image.width) * image.height * image.channels);
-  in.read(reinterpret_cast<char*>(image.values.data()), static_cast<std::streamsize>(image.values.size() * sizeof(float)));
-  if (!in) throw std::runtime_error("truncated PFM: " + path.string());
-  return image;
+  std::optional<FloatImage> image = app::read_pfm(path);
+  if (!image) throw std::runtime_error("missing PFM: " + path.string());
+  return std::move(*image);
 }
 
 inline std::filesystem::path aux_file(const std::filesystem::path& out, int frame, const std::string& name) {
@@ -57,31 +45,31 @@ inline AuxScan scan_aux(const std::filesystem::path& out) {
     if (entry.path().extension() != ".pfm") continue;
     const FloatImage image = read_pfm(entry.path());
     std::size_t bad = 0;
-    for (float v : image.values) bad += std::isfinite(v) ? 0 : 1;
+    for (float v : image.pixels) bad += std::isfinite(v) ? 0 : 1;
     ++scan.files;
     const std::string stem = entry.path().stem().string();
     scan.names.insert(stem.substr(stem.find('_') + 1));
     if (bad > 0)
       scan.non_finite.push_back(entry.path().filename().string() + ": " + std::to_string(bad) + " of " +
-                                std::to_string(image.values.size()) + " values");
+                                std::to_string(image.pixels.size()) + " values");
   }
   return scan;
 }
 
 inline double mean(const FloatImage& image) {
   double sum = 0;
-  for (float v : image.values) sum += v;
-  return image.values.empty() ? 0 : sum / static_cast<double>(image.values.size());
+  for (float v : image.pixels) sum += v;
+  return image.pixels.empty() ? 0 : sum / static_cast<double>(image.pixels.size());
 }
 
 // Root-mean-square difference relative to the reference's RMS value.
 inline double relative_rms_difference(const FloatImage& reference, const FloatImage& test) {
-  if (reference.values.size() != test.values.size()) throw std::invalid_argument("image sizes differ");
+  if (reference.pixels.size() != test.pixels.size()) throw std::invalid_argument("image sizes differ");
   double difference = 0, magnitude = 0;
-  for (std::size_t i = 0; i < reference.values.size(); ++i) {
-    const double d = static_cast<double>(test.values[i]) - reference.values[i];
+  for (std::size_t i = 0; i < reference.pixels.size(); ++i) {
+    const double d = static_cast<double>(test.pixels[i]) - reference.pixels[i];
     difference += d * d;
-    magnitude += static_cast<double>(reference.values[i]) * reference.values[i];
+    magnitude += static_cast<double>(reference.pixels[i]) * reference.pixels[i];
   }
   return magnitude > 0 ? std::sqrt(difference / magnitude) : std::sqrt(difference);
 }
