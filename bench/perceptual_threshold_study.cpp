@@ -21,6 +21,7 @@
 #include "app/compare/image_files.h"
 #include "nodes/perceptual/threshold_maps.h"
 #include "nodes/perceptual/threshold_model.h"
+#include "tests/reference_dct.h"
 
 namespace {
 
@@ -34,33 +35,7 @@ app::FloatImage read_radiance(const std::string& path) {
 }
 
 codec::LumaDct transform(const std::vector<float>& codes, int width, int height, int qscale) {
-  codec::LumaDct dct;
-  dct.width = width;
-  dct.height = height;
-  dct.quantiser_scale = qscale;
-  dct.intra_matrix = perceptual::mpeg2_default_intra_matrix;
-  dct.original.resize(codes.size());
-  dct.dequantized.resize(codes.size());
-  double basis[8][8];
-  for (int k = 0; k < 8; ++k)
-    for (int n = 0; n < 8; ++n)
-      basis[k][n] = (k == 0 ? std::sqrt(0.125) : 0.5) * std::cos((2 * n + 1) * k * std::numbers::pi / 16.0);
-  for (int by = 0; by < height / 8; ++by)
-    for (int bx = 0; bx < width / 8; ++bx) {
-      const std::size_t block = static_cast<std::size_t>(by) * (width / 8) + bx;
-      for (int v = 0; v < 8; ++v)
-        for (int u = 0; u < 8; ++u) {
-          double sum = 0.0;
-          for (int y = 0; y < 8; ++y)
-            for (int x = 0; x < 8; ++x)
-              sum += basis[v][y] * basis[u][x] * codes[static_cast<std::size_t>(by * 8 + y) * width + bx * 8 + x];
-          const int i = v * 8 + u;
-          const double step = i == 0 ? 8.0 : dct.intra_matrix[i] * qscale / 16.0;
-          dct.original[block * 64 + i] = static_cast<float>(sum);
-          dct.dequantized[block * 64 + i] = static_cast<float>(std::round(sum / step) * step);
-        }
-    }
-  return dct;
+  return r2m::testing::reference_luma_dct(codes, width, height, qscale, perceptual::mpeg2_default_intra_matrix);
 }
 
 }  // namespace

@@ -14,14 +14,12 @@ struct CosineBasis {
   // basis[k][n] = c(k) cos((2n+1) k pi / 16), c(0) = sqrt(1/8), c(k) = sqrt(2/8).
   alignas(32) float single[8][8];
   alignas(32) float transposed[8][8];  // transposed[n][k] = single[k][n]
-  double precise[8][8];
   CosineBasis() {
     const double pi = std::acos(-1.0);
     for (int k = 0; k < 8; ++k) {
       const double scale = k == 0 ? std::sqrt(0.125) : 0.5;
       for (int n = 0; n < 8; ++n) {
-        precise[k][n] = scale * std::cos((2 * n + 1) * k * pi / 16.0);
-        single[k][n] = static_cast<float>(precise[k][n]);
+        single[k][n] = static_cast<float>(scale * std::cos((2 * n + 1) * k * pi / 16.0));
         transposed[n][k] = single[k][n];
       }
     }
@@ -380,25 +378,5 @@ void inverse_dct_add(std::int16_t* block, std::uint8_t* dest, int stride) {
     for (int x = 0; x < 8; ++x) dest[y * stride + x] = clip_pixel(dest[y * stride + x] + out[y][x]);
 }
 #endif
-
-void reference_forward_dct(const double* in, double* out) {
-  for (int v = 0; v < 8; ++v)
-    for (int u = 0; u < 8; ++u) {
-      double sum = 0;
-      for (int y = 0; y < 8; ++y)
-        for (int x = 0; x < 8; ++x) sum += kBasis.precise[v][y] * kBasis.precise[u][x] * in[y * 8 + x];
-      out[v * 8 + u] = sum;
-    }
-}
-
-void reference_inverse_dct(const double* in, double* out) {
-  for (int y = 0; y < 8; ++y)
-    for (int x = 0; x < 8; ++x) {
-      double sum = 0;
-      for (int v = 0; v < 8; ++v)
-        for (int u = 0; u < 8; ++u) sum += kBasis.precise[v][y] * kBasis.precise[u][x] * in[v * 8 + u];
-      out[y * 8 + x] = sum;
-    }
-}
 
 }  // namespace r2m::codec

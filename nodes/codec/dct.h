@@ -25,8 +25,4 @@ void inverse_dct_add(std::int16_t* block, std::uint8_t* dest, int stride);
 // The scalar integer IDCT (in place, as inverse_dct), which the vectorised one is tested against.
 void reference_integer_inverse_dct(std::int16_t* block);
 
-// Double-precision references for the IEEE 1180 test and the vectorised paths' tests.
-void reference_forward_dct(const double* in, double* out);
-void reference_inverse_dct(const double* in, double* out);
-
 }  // namespace r2m::codec

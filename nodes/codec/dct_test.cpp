@@ -8,6 +8,8 @@
 #include <cstdlib>
 #include <random>
 
+#include "tests/reference_dct.h"
+
 namespace r2m::codec {
 namespace {
 
@@ -38,14 +40,14 @@ AccuracyResult run_ieee1180(long low, long high, int sign, int blocks) {
   for (int n = 0; n < blocks; ++n) {
     double samples[64], coefficients[64], reference[64];
     for (double& value : samples) value = static_cast<double>(random.next(-low, high) * sign);
-    reference_forward_dct(samples, coefficients);
+    r2m::testing::reference_forward_dct(samples, coefficients);
     std::int16_t block[64];
     double rounded[64];
     for (int i = 0; i < 64; ++i) {
       rounded[i] = std::clamp(std::nearbyint(coefficients[i]), -2048.0, 2047.0);
       block[i] = static_cast<std::int16_t>(rounded[i]);
     }
-    reference_inverse_dct(rounded, reference);
+    r2m::testing::reference_inverse_dct(rounded, reference);
     inverse_dct(block);
     for (int i = 0; i < 64; ++i) {
       const int expected = static_cast<int>(std::clamp(std::nearbyint(reference[i]), -256.0, 255.0));
@@ -102,7 +104,7 @@ TEST(Dct, ForwardMatchesDoublePrecisionReference) {
     std::uint8_t pixels[64];
     double samples[64], expected[64];
     for (int i = 0; i < 64; ++i) samples[i] = pixels[i] = static_cast<std::uint8_t>(sample(random));
-    reference_forward_dct(samples, expected);
+    r2m::testing::reference_forward_dct(samples, expected);
     float actual[64];
     forward_dct(pixels, 8, actual);
     for (int i = 0; i < 64; ++i) EXPECT_NEAR(actual[i], expected[i], 2e-3);

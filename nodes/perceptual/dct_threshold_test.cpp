@@ -13,6 +13,7 @@
 #include "nodes/perceptual/threshold_map.h"
 #include "nodes/perceptual/threshold_maps.h"
 #include "nodes/perceptual/threshold_model.h"
+#include "tests/reference_dct.h"
 
 namespace r2m::perceptual {
 namespace {
@@ -36,30 +37,9 @@ Inputs make_inputs(int frame, int width, int height, int qscale, int seed) {
       in.display->yuv.y[p] = static_cast<std::uint8_t>(std::min(code, 235));
       in.display->luminance[p] = in.display->tone_curve.luma_code_to_linear(in.display->yuv.y[p]);
     }
-  in.dct = std::make_shared<codec::LumaDct>();
-  codec::LumaDct& d = *in.dct;
-  d.width = width;
-  d.height = height;
-  d.frame = frame;
-  d.quantiser_scale = qscale;
-  d.intra_matrix = mpeg2_default_intra_matrix;
-  d.original.resize(static_cast<std::size_t>(width) * height);
-  d.dequantized.resize(d.original.size());
-  const auto basis = [](int k, int n) {
-    return (k == 0 ? std::sqrt(0.125) : 0.5) * std::cos((2 * n + 1) * k * std::numbers::pi / 16.0);
-  };
-  for (int by = 0; by < height / 8; ++by)
-    for (int bx = 0; bx < width / 8; ++bx)
-      for (int i = 0; i < 64; ++i) {
-        double sum = 0.0;
-        for (int y = 0; y < 8; ++y)
-          for (int x = 0; x < 8; ++x)
-            sum += basis(i / 8, y) * basis(i % 8, x) * in.display->yuv.y[(by * 8 + y) * width + bx * 8 + x];
-        const std::size_t c = (static_cast<std::size_t>(by) * (width / 8) + bx) * 64 + i;
-        const double step = i == 0 ? 8.0 : d.intra_matrix[i] * qscale / 16.0;
-        d.original[c] = static_cast<float>(sum);
-        d.dequantized[c] = static_cast<float>(std::round(sum / step) * step);
-      }
+  in.dct = std::make_shared<codec::LumaDct>(
+      r2m::testing::reference_luma_dct(in.display->yuv.y, width, height, qscale, mpeg2_default_intra_matrix));
+  in.dct->frame = frame;
   return in;
 }
 

@@ -1,4 +1,5 @@
 #include "nodes/perceptual/threshold_model.h"
+#include "tests/reference_dct.h"
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
@@ -16,24 +17,15 @@ namespace {
 // An independent double-precision transcription of ALGORITHMS.md §5, written straight from
 // the formulas (no fast math, no tables, no separable transform), to hold the library to.
 
-double alpha(int k) { return k == 0 ? std::sqrt(1.0 / 8.0) : 0.5; }
-double basis(int k, int n) { return alpha(k) * std::cos((2 * n + 1) * k * std::numbers::pi / 16.0); }
-
 std::vector<double> forward_dct(const std::vector<double>& pixels) {
-  std::vector<double> coefficients(64, 0.0);
-  for (int v = 0; v < 8; ++v)
-    for (int u = 0; u < 8; ++u)
-      for (int y = 0; y < 8; ++y)
-        for (int x = 0; x < 8; ++x) coefficients[v * 8 + u] += basis(v, y) * basis(u, x) * pixels[y * 8 + x];
+  std::vector<double> coefficients(64);
+  r2m::testing::reference_forward_dct(pixels.data(), coefficients.data());
   return coefficients;
 }
 
 std::vector<double> inverse_dct(const std::vector<double>& coefficients) {
-  std::vector<double> pixels(64, 0.0);
-  for (int y = 0; y < 8; ++y)
-    for (int x = 0; x < 8; ++x)
-      for (int v = 0; v < 8; ++v)
-        for (int u = 0; u < 8; ++u) pixels[y * 8 + x] += basis(v, y) * basis(u, x) * coefficients[v * 8 + u];
+  std::vector<double> pixels(64);
+  r2m::testing::reference_inverse_dct(coefficients.data(), pixels.data());
   return pixels;
 }
 
