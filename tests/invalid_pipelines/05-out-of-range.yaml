@@ -1,4 +1,4 @@
-# expect: parameter 'qscale' of node 'encode' (ffmpeg_encode) is 0, outside its range 1..62
+# expect: parameter 'qscale' of node 'encode' (ffmpeg_encode) is 0, outside its range 1..112
 pipeline: invalid
 scene: ../../scenes/cornell-box.yaml
 frames: 4
