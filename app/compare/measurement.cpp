@@ -51,7 +51,159 @@ double squared_error(const std::vector<float>& a, const std::vector<float>& b) {
   return sum;
 }
 
+// One axis of a separable Gaussian; `power` 2 weights by the squared normalised weights (the
+// variance of the blurred value).
+std::vector<double> blur_axis(const std::vector<double>& source, int width, int height, const std::vector<double>& kernel,
+                              bool horizontal, int power) {
+  const int radius = static_cast<int>(kernel.size() / 2);
+  std::vector<double> out(source.size());
+  for (int y = 0; y < height; ++y)
+    for (int x = 0; x < width; ++x) {
+      double total = 0, weight = 0;
+      for (int k = -radius; k <= radius; ++k) {
+        const int xx = horizontal ? x + k : x, yy = horizontal ? y : y + k;
+        if (xx < 0 || xx >= width || yy < 0 || yy >= height) continue;
+        const double g = kernel[static_cast<std::size_t>(k + radius)];
+        total += (power == 2 ? g * g : g) * source[static_cast<std::size_t>(yy) * width + xx];
+        weight += g;
+      }
+      out[static_cast<std::size_t>(y) * width + x] = total / (power == 2 ? weight * weight : weight);
+    }
+  return out;
+}
+
+std::vector<double> blur(const std::vector<float>& values, int width, int height, double sigma, int power) {
+  std::vector<double> data(values.begin(), values.end());
+  if (data.size() != static_cast<std::size_t>(width) * height)
+    throw std::invalid_argument(fmt::format("blur: {} values for a {}x{} image", data.size(), width, height));
+  if (!(sigma > 0)) return data;
+  const int radius = static_cast<int>(std::ceil(3 * sigma));
+  std::vector<double> kernel;
+  for (int k = -radius; k <= radius; ++k) kernel.push_back(std::exp(-0.5 * (k / sigma) * (k / sigma)));
+  return blur_axis(blur_axis(data, width, height, kernel, true, power), width, height, kernel, false, power);
+}
+
+double mean_of(const std::vector<double>& values) {
+  double sum = 0;
+  for (double v : values) sum += v;
+  return values.empty() ? 0.0 : sum / static_cast<double>(values.size());
+}
+
+std::optional<FloatImage> luminance_dump(const RunMeasurement& run, int frame) {
+  return read_pfm(aux_file(run.directory, frame, "luminance"));
+}
+
 }  // namespace
+
+std::vector<double> gaussian_blur(const std::vector<float>& values, int width, int height, double sigma) {
+  return blur(values, width, height, sigma, 1);
+}
+
+std::vector<double> blur_variance(const std::vector<float>& variance, int width, int height, double sigma) {
+  return blur(variance, width, height, sigma, 2);
+}
+
+RelativeErrorMap relative_error_map(const std::vector<float>& image, const std::vector<float>& reference, int width,
+                                    int height, double sigma) {
+  if (image.size() != reference.size())
+    throw std::invalid_argument("relative_error_map: the image and its reference differ in size");
+  RelativeErrorMap map{width, height, {}, 0, 0};
+  const std::vector<double> y = gaussian_blur(image, width, height, sigma);
+  const std::vector<double> y_reference = gaussian_blur(reference, width, height, sigma);
+  const double lit = lit_share * mean_of(y_reference);
+  map.error.assign(y.size(), not_measured);
+  for (std::size_t i = 0; i < y.size(); ++i) {
+    if (!(y_reference[i] > lit)) continue;
+    map.error[i] = (y[i] - y_reference[i]) / y_reference[i];
+    map.image_sum += y[i];
+    map.reference_sum += y_reference[i];
+  }
+  return map;
+}
+
+double sorted_quantile(const std::vector<double>& sorted, double q) {
+  if (sorted.empty()) return not_measured;
+  const auto n = static_cast<std::ptrdiff_t>(sorted.size());
+  const auto index = std::min<std::ptrdiff_t>(n - 1, std::max<std::ptrdiff_t>(0, static_cast<std::ptrdiff_t>(
+                                                                                     std::ceil(q * n)) - 1));
+  return sorted[static_cast<std::size_t>(index)];
+}
+
+RelativeErrorSummary summarise_relative_errors(const std::vector<RelativeErrorMap>& frames) {
+  RelativeErrorSummary summary;
+  std::vector<double> magnitudes;
+  double image_sum = 0, reference_sum = 0;
+  std::size_t brighter = 0, darker = 0;
+  for (const RelativeErrorMap& map : frames) {
+    for (double e : map.error) {
+      if (!std::isfinite(e)) continue;
+      magnitudes.push_back(std::fabs(e));
+      brighter += e > 0.2;
+      darker += e < -0.2;
+    }
+    image_sum += map.image_sum;
+    reference_sum += map.reference_sum;
+  }
+  summary.pixels = magnitudes.size();
+  if (magnitudes.empty()) return summary;
+  std::sort(magnitudes.begin(), magnitudes.end());
+  summary.p50 = sorted_quantile(magnitudes, 0.50);
+  summary.p99 = sorted_quantile(magnitudes, 0.99);
+  summary.max = magnitudes.back();
+  summary.mean = reference_sum > 0 ? image_sum / reference_sum - 1 : not_measured;
+  summary.brighter = static_cast<double>(brighter) / static_cast<double>(magnitudes.size());
+  summary.darker = static_cast<double>(darker) / static_cast<double>(magnitudes.size());
+  return summary;
+}
+
+std::vector<double> relative_noise(const std::vector<float>& reference, const std::vector<float>& variance, int width,
+                                   int height, double sigma) {
+  if (reference.size() != variance.size())
+    throw std::invalid_argument("relative_noise: the reference and its variance differ in size");
+  const std::vector<double> y = gaussian_blur(reference, width, height, sigma);
+  const std::vector<double> v = blur_variance(variance, width, height, sigma);
+  const double lit = lit_share * mean_of(y);
+  std::vector<double> noise;
+  for (std::size_t i = 0; i < y.size(); ++i)
+    // +inf variance (a pixel of fewer than two paths) states no noise figure: the percentiles
+    // then say so rather than leaving the pixel out.
+    if (y[i] > lit) noise.push_back(std::sqrt(v[i]) / y[i]);
+  return noise;
+}
+
+std::optional<RelativeErrorMap> true_error_map(const RunMeasurement& run, const RunMeasurement& reference, int frame) {
+  const auto y = luminance_dump(run, frame);
+  const auto y_reference = luminance_dump(reference, frame);
+  if (!y || !y_reference || y->width != y_reference->width || y->height != y_reference->height) return std::nullopt;
+  return relative_error_map(y->pixels, y_reference->pixels, y->width, y->height);
+}
+
+void measure_against_reference(RunMeasurement& run, const RunMeasurement& reference, int skip_frames) {
+  std::vector<RelativeErrorMap> maps;
+  std::vector<double> noise;
+  for (std::size_t position = static_cast<std::size_t>(std::max(0, skip_frames)); position < run.frame_indices.size();
+       ++position) {
+    const int frame = run.frame_indices[position];
+    auto map = true_error_map(run, reference, frame);
+    if (!map) continue;
+    maps.push_back(std::move(*map));
+    const auto y_reference = luminance_dump(reference, frame);
+    const auto variance = read_pfm(aux_file(reference.directory, frame, "variance"));
+    if (y_reference && variance && variance->pixels.size() == y_reference->pixels.size()) {
+      const std::vector<double> frame_noise =
+          relative_noise(y_reference->pixels, variance->pixels, y_reference->width, y_reference->height);
+      noise.insert(noise.end(), frame_noise.begin(), frame_noise.end());
+    }
+  }
+  const RelativeErrorSummary summary = summarise_relative_errors(maps);
+  run.true_error_p50 = summary.p50;
+  run.true_error_p99 = summary.p99;
+  run.true_error_max = summary.max;
+  run.true_error_mean = summary.mean;
+  std::sort(noise.begin(), noise.end());
+  run.reference_noise_p50 = sorted_quantile(noise, 0.50);
+  run.reference_noise_p99 = sorted_quantile(noise, 0.99);
+}
 
 std::filesystem::path dump_file(const std::filesystem::path& folder, int frame, const std::string& suffix) {
   std::error_code ec;

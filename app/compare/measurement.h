@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <limits>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -74,6 +75,16 @@ struct RunMeasurement {
   std::vector<double> frame_coded_psnr;
   std::vector<double> ratio_histogram;  // ratio_bins counts of |Y - Y_truth| / threshold
 
+  // Against the path-traced reference (measure_against_reference), the renderer's true error:
+  // (Y - Y_ref) / Y_ref of both luminances blurred, magnitude percentiles and maximum, and the
+  // mean (the lit pixels' summed luminance against the reference's, signed). not_measured
+  // without a reference.
+  double true_error_p50 = not_measured, true_error_p99 = not_measured, true_error_max = not_measured;
+  double true_error_mean = not_measured;
+  // The reference's own noise under the same blur: percentiles of its standard deviation over its
+  // luminance, from the path tracer's per-pixel variance.
+  double reference_noise_p50 = not_measured, reference_noise_p99 = not_measured;
+
   const NodeTiming* node(const std::string& name) const;
   const NodeTiming* node_of_type(const std::string& type) const;
 };
@@ -86,6 +97,52 @@ RunMeasurement read_run(const std::filesystem::path& directory, const std::files
 // the aggregates the first `skip_frames` frames (those a coupled pipeline renders before any
 // threshold map reaches it).
 void measure_against(RunMeasurement& run, const RunMeasurement& truth, int skip_frames = 0);
+
+// The renderer's true error is measured against an unbiased reference after a Gaussian blur of
+// both luminances (sigma in pixels), so that neither the reference's sampling noise nor edge
+// aliasing counts as error; pixels whose blurred reference luminance is below lit_share of its
+// mean are left out (a relative difference of nothing says nothing).
+inline constexpr double reference_blur_sigma = 1.5;
+inline constexpr double lit_share = 1e-3;
+
+// Separable Gaussian of `sigma` pixels (radius ceil(3 sigma)), clamped at the border with the
+// weights renormalised over the pixels inside; sigma 0 copies. blur_variance gives the variance
+// of that blur of independent pixels of the given variances: the sum of the squared weights.
+std::vector<double> gaussian_blur(const std::vector<float>& values, int width, int height, double sigma);
+std::vector<double> blur_variance(const std::vector<float>& variance, int width, int height, double sigma);
+
+struct RelativeErrorMap {
+  int width = 0, height = 0;
+  std::vector<double> error;  // (Y - Y_ref) / Y_ref of the blurred luminances; NaN where not lit
+  double image_sum = 0, reference_sum = 0;  // blurred luminance summed over the lit pixels
+};
+RelativeErrorMap relative_error_map(const std::vector<float>& image, const std::vector<float>& reference, int width,
+                                    int height, double sigma = reference_blur_sigma);
+
+struct RelativeErrorSummary {
+  std::size_t pixels = 0;  // lit, over every frame
+  double p50 = not_measured, p99 = not_measured, max = not_measured;  // of |error|
+  double mean = not_measured;      // summed luminance / the reference's - 1
+  double brighter = not_measured;  // share of pixels more than 20 % too bright
+  double darker = not_measured;    // more than 20 % too dark
+};
+// Every frame's lit pixels pooled.
+RelativeErrorSummary summarise_relative_errors(const std::vector<RelativeErrorMap>& frames);
+
+// Per lit pixel, the blurred reference's standard deviation over its blurred luminance.
+std::vector<double> relative_noise(const std::vector<float>& reference, const std::vector<float>& variance, int width,
+                                   int height, double sigma = reference_blur_sigma);
+
+// The q-quantile (0..1) of values sorted ascending: the element at ceil(q n) - 1; NaN when empty.
+double sorted_quantile(const std::vector<double>& sorted, double q);
+
+// Fills the true-error fields of `run` from its and the reference's aux luminance (and the
+// reference's aux variance), leaving out the first `skip_frames` frames.
+void measure_against_reference(RunMeasurement& run, const RunMeasurement& reference, int skip_frames = 0);
+
+// The blurred relative error map of one frame of `run` against `reference`, nullopt when either
+// has no luminance dump for it.
+std::optional<RelativeErrorMap> true_error_map(const RunMeasurement& run, const RunMeasurement& reference, int frame);
 
 // Mean of the finite values from position `skip` on; NaN when there are none.
 double mean_from(const std::vector<double>& values, std::size_t skip);
