@@ -155,6 +155,9 @@ int main(int argc, char** argv) {
   compare->add_option("--groundtruth", compare_options.groundtruth,
                       "ground-truth pipeline (default: <scene>-groundtruth.yaml beside the first)")
       ->check(CLI::ExistingFile);
+  compare->add_option("--reference", compare_options.reference,
+                      "path-traced reference for the true error, or none (default: <scene>-pathtraced.yaml beside "
+                      "the first, when there is one; slow: path tracing)");
   compare->add_option("--qscale", compare_options.qscales, "encoder qscales to run each pipeline at, e.g. 2,16,48")
       ->delimiter(',')
       ->check(app::between(1, 112));

@@ -1,7 +1,9 @@
 #include "app/compare/compare.h"
 
+#include <charconv>
 #include <cmath>
 #include <fstream>
+#include <set>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -49,6 +51,12 @@ const std::vector<Column>& columns() {
       {"outliers", "outlier_fraction", [](const RunMeasurement& r) { return percent(r.outlier_fraction, 2); }},
       {"err/dY p50", "error_ratio_p50", [](const RunMeasurement& r) { return number(r.ratio_p50, 2); }},
       {"err/dY p99", "error_ratio_p99", [](const RunMeasurement& r) { return number(r.ratio_p99, 2); }},
+      // Against the path-traced reference, blurred: the renderer's true error.
+      {"true p50", "true_error_p50", [](const RunMeasurement& r) { return percent(r.true_error_p50, 2); }},
+      {"true p99", "true_error_p99", [](const RunMeasurement& r) { return percent(r.true_error_p99, 1); }},
+      {"true max", "true_error_max", [](const RunMeasurement& r) { return percent(r.true_error_max, 1); }},
+      {"true mean", "true_error_mean", [](const RunMeasurement& r) { return percent(r.true_error_mean, 2); }},
+      {"ref noise p99", "reference_noise_p99", [](const RunMeasurement& r) { return percent(r.reference_noise_p99, 2); }},
   };
   return list;
 }
@@ -62,18 +70,47 @@ std::string csv_field(const std::string& text) {
 
 }  // namespace
 
-std::filesystem::path default_groundtruth(const std::filesystem::path& pipeline) {
-  const std::string stem = pipeline.stem().string();
-  // "sponza-quantization-dependent" -> try "sponza-quantization", then "sponza".
-  for (std::string prefix = stem;;) {
-    const std::filesystem::path candidate = pipeline.parent_path() / (prefix + "-groundtruth.yaml");
+namespace {
+
+// <dir>/<prefix><suffix> for the longest prefix of the pipeline's stem at a dash:
+// "sponza-quantization-dependent" tries "sponza-quantization", then "sponza".
+std::optional<std::filesystem::path> beside(const std::filesystem::path& pipeline, const std::string& suffix) {
+  for (std::string prefix = pipeline.stem().string();;) {
+    const std::filesystem::path candidate = pipeline.parent_path() / (prefix + suffix);
     if (std::filesystem::exists(candidate)) return candidate;
     const auto dash = prefix.rfind('-');
-    if (dash == std::string::npos) break;
+    if (dash == std::string::npos) return std::nullopt;
     prefix.resize(dash);
   }
+}
+
+}  // namespace
+
+std::filesystem::path default_groundtruth(const std::filesystem::path& pipeline) {
+  if (auto found = beside(pipeline, "-groundtruth.yaml")) return *found;
   throw command_line_error(
       fmt::format("no <scene>-groundtruth.yaml beside {}; name one with --groundtruth", pipeline.string()));
+}
+
+std::optional<std::filesystem::path> default_reference(const std::filesystem::path& pipeline) {
+  return beside(pipeline, "-pathtraced.yaml");
+}
+
+int reference_samples_for(long long pixels) {
+  // The reference's own noise must stay well below the errors it measures, at every pixel
+  // (the acceptance reads the maximum too). Per path, the luminance of the Cornell box's pixels
+  // has a standard deviation of 0.38 of their value (a 4096-path 256x256 reference's
+  // relative_noise, 0.0059, times 64); the 1.5 px Gaussian blur divides independent pixels'
+  // noise by 1 / sqrt(sum of squared weights) = 2 sqrt(pi) sigma = 5.3; and the largest of N
+  // pixels' Gaussian noise is about sqrt(2 ln N) of its standard deviation. Asking that
+  // largest noise to stay below 2 % (a tenth of the maximum error the acceptance allows, a fifth
+  // of its 99th percentile) gives n = (0.38 / 5.3 / 0.02)^2 * 2 ln N paths per pixel: 192 at
+  // 32x32, 288 at 256x256, 336 at 512x512. Rounded up to whole 16s. Scenes noisier than the
+  // Cornell box need more: the report states the reference's measured noise beside the error.
+  constexpr double per_path_noise = 0.38, blur_gain = 5.3, largest_noise = 0.02;
+  const double n = std::pow(per_path_noise / blur_gain / largest_noise, 2) *
+                   2 * std::log(static_cast<double>(std::max<long long>(pixels, 2)));
+  return 16 * static_cast<int>(std::ceil(n / 16));
 }
 
 std::string encoder_instance(const std::filesystem::path& pipeline) {
@@ -133,14 +170,47 @@ namespace {
 struct CompareRun {
   std::filesystem::path file;
   bool groundtruth = false;
+  bool reference = false;  // the path-traced reference
   std::vector<std::string> sets;
   bool unscoped_sets = false;  // some of `sets` are unscoped; its load errors then suggest scoping them
 };
 
 struct Plan {
-  std::vector<CompareRun> runs;    // the ground truth first
+  std::vector<CompareRun> runs;    // the ground truth first, then the pipelines, then the reference if any
+  bool has_reference = false;
+  int reference_samples = 0;
   std::vector<std::string> notes;  // which runs took each override
 };
+
+bool same_scene(const std::filesystem::path& a, const std::filesystem::path& b) {
+  std::error_code ec;
+  return std::filesystem::weakly_canonical(scene_of(a), ec) == std::filesystem::weakly_canonical(scene_of(b), ec);
+}
+
+// Unless an override sets it, the path tracer runs with reference_samples_for the pixels the
+// comparison renders.
+void add_reference_samples(Plan& plan, const CompareOptions& options) {
+  CompareRun& run = plan.runs.back();
+  const std::string tracer = find_instance_of_type(run.file, {"path_trace"});
+  if (tracer.empty())
+    throw command_line_error(fmt::format("--reference {}: no path_trace node", run.file.string()));
+  const graph::Pipeline loaded = load_pipeline({.file = run.file, .resolution = options.resolution});
+  const long long pixels = static_cast<long long>(loaded.info.width) * loaded.info.height;
+  const std::string prefix = tracer + ".samples=";
+  for (const std::string& set : run.sets)
+    if (set.rfind(prefix, 0) == 0) {
+      // A value that is no number is the loader's to report, with its location.
+      const std::string value = set.substr(prefix.size());
+      std::from_chars(value.data(), value.data() + value.size(), plan.reference_samples);
+      return;
+    }
+  plan.reference_samples = reference_samples_for(pixels);
+  run.sets.insert(run.sets.begin(), prefix + std::to_string(plan.reference_samples));
+  plan.notes.push_back(fmt::format("compare: the path-traced reference {} takes {} paths per pixel per frame at {}x{} "
+                                   "(set {}:{}N to choose)",
+                                   run.file.string(), plan.reference_samples, loaded.info.width, loaded.info.height,
+                                   run.file.stem().string(), prefix));
+}
 
 Plan plan_runs(const CompareOptions& options) {
   if (options.pipelines.empty()) throw command_line_error("compare needs at least one pipeline");
@@ -150,6 +220,28 @@ Plan plan_runs(const CompareOptions& options) {
   runs.push_back({.file = options.groundtruth ? *options.groundtruth : default_groundtruth(options.pipelines.front()),
                   .groundtruth = true});
   for (const std::filesystem::path& file : options.pipelines) runs.push_back({.file = file});
+  std::optional<std::filesystem::path> reference;
+  if (!options.reference) {
+    reference = default_reference(options.pipelines.front());
+    // Found by its name's prefix: cornell-box-static.yaml would otherwise be measured against
+    // the path-traced rolling ball.
+    if (reference && !same_scene(*reference, options.pipelines.front())) {
+      plan.notes.push_back(fmt::format("compare: no true error: {} renders another scene than {} (name a reference "
+                                       "with --reference)",
+                                       reference->string(), options.pipelines.front().string()));
+      reference.reset();
+    }
+  } else if (*options.reference != "none") {
+    reference = std::filesystem::path(*options.reference);
+  }
+  std::set<std::string> reference_nodes;
+  if (reference) {
+    if (!std::filesystem::exists(*reference))
+      throw command_line_error(fmt::format("--reference {}: no such file (or 'none' for no reference)", reference->string()));
+    runs.push_back({.file = *reference, .reference = true});
+    plan.has_reference = true;
+    for (const std::string& name : instance_names(*reference)) reference_nodes.insert(name);
+  }
 
   for (const std::string& text : options.sets) {
     ScopedOverride override;
@@ -161,9 +253,16 @@ Plan plan_runs(const CompareOptions& options) {
     std::vector<std::string> takers;
     for (CompareRun& run : runs) {
       if (!applies_to(override, run.file)) continue;
+      // The path tracer shares the scene, camera and encoder nodes with the renderer, not its
+      // light nodes: an unscoped override reaches it only when it has the node named.
+      if (run.reference && override.scope.empty() &&
+          !reference_nodes.contains(override.set.substr(0, override.set.find('.'))))
+        continue;
       run.sets.push_back(override.set);
       if (override.scope.empty()) run.unscoped_sets = true;
-      takers.push_back(fmt::format("{}{}", run.file.string(), run.groundtruth ? " (the ground truth)" : ""));
+      takers.push_back(fmt::format("{}{}", run.file.string(), run.groundtruth ? " (the ground truth)"
+                                                              : run.reference ? " (the path-traced reference)"
+                                                                              : ""));
     }
     if (takers.empty()) {
       std::vector<std::string> names;
@@ -174,6 +273,7 @@ Plan plan_runs(const CompareOptions& options) {
     plan.notes.push_back(fmt::format("compare: --set {} applies to {}{}", text,
                                      override.scope.empty() ? "every run: " : "the runs of ", fmt::join(takers, ", ")));
   }
+  if (plan.has_reference) add_reference_samples(plan, options);
   return plan;
 }
 
@@ -236,6 +336,15 @@ Comparison run_comparison(const CompareOptions& options) {
   }
   for (auto& runs : by_pipeline)
     for (auto& run : runs) comparison.runs.push_back(std::move(run));
+  if (plan.has_reference) {
+    // Once, whatever the qscales: it is measured in linear luminance, before any encoder.
+    const CompareRun& reference_run = plan.runs.back();
+    comparison.reference = run_and_read(reference_run.file, std::nullopt, reference_run.sets, options.frames,
+                                        options.resolution, options.threads, options.out / "pathtraced", options.quiet);
+    comparison.reference_samples = plan.reference_samples;
+    for (RunMeasurement& run : comparison.runs) measure_against_reference(run, *comparison.reference);
+    for (RunMeasurement& truth : comparison.truths) measure_against_reference(truth, *comparison.reference);
+  }
   return comparison;
 }
 
@@ -306,6 +415,20 @@ std::string format_markdown(const std::vector<RunMeasurement>& runs) {
   return text;
 }
 
+std::string reference_summary(const Comparison& comparison) {
+  if (!comparison.reference) return "true error: no path-traced reference (--reference FILE names one)";
+  const RunMeasurement& reference = *comparison.reference;
+  const RunMeasurement& truth = comparison.truths.front();
+  return fmt::format(
+      "true error (true p50/p99/max/mean): |Y - Y_ref| / Y_ref after a {} px Gaussian blur of both, against {} ({}, "
+      "{} paths per pixel per frame; its own noise after the blur: p50 {}, p99 {}); the ground truth {}: p50 {}, "
+      "p99 {}, max {}, mean {}",
+      reference_blur_sigma, reference.pipeline, reference.pipeline_file.string(), comparison.reference_samples,
+      percent(truth.reference_noise_p50, 2), percent(truth.reference_noise_p99, 2), truth.pipeline,
+      percent(truth.true_error_p50, 2), percent(truth.true_error_p99, 1), percent(truth.true_error_max, 1),
+      percent(truth.true_error_mean, 2));
+}
+
 int compare_command(const CompareOptions& options) {
   if (options.format != "table" && options.format != "csv" && options.format != "md")
     throw command_line_error(fmt::format("--format takes table, csv or md, not '{}'", options.format));
@@ -323,6 +446,7 @@ int compare_command(const CompareOptions& options) {
     fmt::print("{}", format_table(all));
     fmt::print("against {} ({}); report: {}\n", comparison.truths.front().pipeline,
                comparison.truths.front().pipeline_file.string(), comparison.report.string());
+    fmt::print("{}\n", reference_summary(comparison));
   }
   std::ofstream csv(options.out / "compare.csv");
   csv << format_csv(all);

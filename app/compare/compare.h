@@ -15,6 +15,9 @@ namespace r2m::app {
 struct CompareOptions {
   std::vector<std::filesystem::path> pipelines;
   std::optional<std::filesystem::path> groundtruth;  // default: <scene>-groundtruth.yaml beside the first
+  // The unbiased (path-traced) reference the renderer's true error is measured against, or
+  // "none"; default: <scene>-pathtraced.yaml beside the first pipeline when there is one.
+  std::optional<std::string> reference;
   std::vector<int> qscales;                          // empty: each pipeline's own encoder settings
   std::optional<int> frames;
   std::string resolution;
@@ -30,12 +33,21 @@ struct CompareOptions {
 struct Comparison {
   std::vector<RunMeasurement> runs;    // pipeline-major, then qscale
   std::vector<RunMeasurement> truths;  // one per qscale
+  std::optional<RunMeasurement> reference;  // the path-traced run, once (its encoder is not measured)
+  int reference_samples = 0;                // paths per pixel per frame it ran with
   std::filesystem::path report;
 };
 
 // <dir>/<scene>-groundtruth.yaml for <dir>/<scene>[-variant].yaml, trying the longest
 // prefix first; throws graph::PipelineError (an invalid command line) when none exists.
 std::filesystem::path default_groundtruth(const std::filesystem::path& pipeline);
+
+// <dir>/<scene>-pathtraced.yaml beside the pipeline as default_groundtruth finds the ground
+// truth, nullopt when there is none.
+std::optional<std::filesystem::path> default_reference(const std::filesystem::path& pipeline);
+
+// Paths per pixel per frame for the path-traced reference at this many pixels (see compare.cpp).
+int reference_samples_for(long long pixels);
 
 // The encoder instance (mpeg_encode or ffmpeg_encode) of a pipeline file, "" if none.
 std::string encoder_instance(const std::filesystem::path& pipeline);
@@ -52,6 +64,9 @@ Comparison run_comparison(const CompareOptions& options);
 std::string format_table(const std::vector<RunMeasurement>& runs);
 std::string format_csv(const std::vector<RunMeasurement>& runs);
 std::string format_markdown(const std::vector<RunMeasurement>& runs);
+// The line under the table naming the path-traced reference, its samples and noise, and the
+// ground truth's own true error.
+std::string reference_summary(const Comparison& comparison);
 
 int compare_command(const CompareOptions& options);
 

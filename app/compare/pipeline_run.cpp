@@ -204,14 +204,30 @@ RunOutcome run_pipeline_request(const RunRequest& request) {
   return outcome;
 }
 
-std::string find_instance_of_type(const std::filesystem::path& file, const std::vector<std::string>& types) {
+namespace {
+
+graph::Pipeline parse_only(const std::filesystem::path& file) {
   graph::PipelineLoader loader(nodes::registry());
   graph::Diagnostics diagnostics;
-  const graph::Pipeline pipeline = loader.parse_file(file, diagnostics);
+  graph::Pipeline pipeline = loader.parse_file(file, diagnostics);
   if (!diagnostics.empty()) throw graph::PipelineError(std::move(diagnostics));
-  for (const graph::NodeInstance& node : pipeline.nodes)
+  return pipeline;
+}
+
+}  // namespace
+
+std::string find_instance_of_type(const std::filesystem::path& file, const std::vector<std::string>& types) {
+  for (const graph::NodeInstance& node : parse_only(file).nodes)
     if (std::find(types.begin(), types.end(), node.type) != types.end()) return node.name;
   return "";
+}
+
+std::filesystem::path scene_of(const std::filesystem::path& file) { return parse_only(file).info.scene_file; }
+
+std::vector<std::string> instance_names(const std::filesystem::path& file) {
+  std::vector<std::string> names;
+  for (const graph::NodeInstance& node : parse_only(file).nodes) names.push_back(node.name);
+  return names;
 }
 
 }  // namespace r2m::app

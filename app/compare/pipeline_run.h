@@ -71,5 +71,9 @@ RunOutcome run_pipeline_request(const RunRequest& request);
 // The instance name of the first node of one of these types ("encode" for mpeg_encode), or
 // "" when the pipeline has none. Parses the file only (no parameters, no scene).
 std::string find_instance_of_type(const std::filesystem::path& file, const std::vector<std::string>& types);
+// The scene file the pipeline names, resolved against the file's folder ("" when none).
+std::filesystem::path scene_of(const std::filesystem::path& file);
+// Every node instance's name, in the file's order (parses the file only).
+std::vector<std::string> instance_names(const std::filesystem::path& file);
 
 }  // namespace r2m::app

@@ -20,6 +20,8 @@ namespace {
 // Relative thresholds are drawn on one scale for every column so that maps compare.
 constexpr double relative_threshold_scale = 0.4;
 constexpr double residual_gain = 32;  // as the paper's Fig. 8 shows rendering errors
+// True-error maps: |relative error| up to the largest the physics acceptance allows.
+constexpr double true_error_scale = 0.25;
 
 std::string cell(double value, int decimals, const char* unit = "") {
   if (!std::isfinite(value)) return "&ndash;";
@@ -69,6 +71,20 @@ std::optional<RgbImage> relative_threshold_image(const RunMeasurement& run, int 
   return image;
 }
 
+std::optional<RgbImage> true_error_image(const RunMeasurement& run, const RunMeasurement& reference, int frame) {
+  const std::optional<RelativeErrorMap> map = true_error_map(run, reference, frame);
+  if (!map) return std::nullopt;
+  RgbImage image{map->width, map->height, std::vector<std::uint8_t>(map->error.size() * 3)};
+  for (std::size_t i = 0; i < map->error.size(); ++i) {
+    const double e = map->error[i];
+    if (std::isfinite(e))
+      ramp_colour(std::fabs(e) / true_error_scale, &image.pixels[3 * i]);
+    else
+      image.pixels[3 * i] = image.pixels[3 * i + 1] = image.pixels[3 * i + 2] = 0;  // unlit: not measured
+  }
+  return image;
+}
+
 std::string machine_description() {
   std::string model;
   std::ifstream cpu("/proc/cpuinfo");
@@ -85,17 +101,20 @@ std::string summary_table(const std::vector<RunMeasurement>& runs, const std::ve
   std::string html =
       "<table><tr><th>run</th><th>qscale</th><th>frame ms</th><th>indirect ms</th><th>kbit/s</th>"
       "<th>render PSNR</th><th>render RMSE</th><th>Y RMSE</th><th>coded PSNR</th><th>coded RMSE</th>"
-      "<th>coded vs truth</th><th>cut size</th><th>rel. threshold</th><th>outliers</th><th>T/C</th></tr>\n";
+      "<th>coded vs truth</th><th>cut size</th><th>rel. threshold</th><th>outliers</th><th>T/C</th>"
+      "<th>true p50</th><th>true p99</th><th>true max</th><th>true mean</th></tr>\n";
   auto row = [&](const RunMeasurement& r, bool truth) {
     html += fmt::format(
         "<tr{}><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>"
-        "<td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+        "<td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>"
+        "</tr>\n",
         truth ? " class=\"truth\"" : "", svg::escape(r.pipeline), r.qscale ? std::to_string(r.qscale) : "&ndash;",
         cell(r.frame_ms, 1), cell(r.shading_ms, 1), cell(r.bitrate_kbps, 0), truth ? "&ndash;" : cell(r.render_psnr, 2),
         truth ? "&ndash;" : cell(r.render_rmse, 3), truth ? "&ndash;" : percent(r.luminance_rmse_relative, 2),
         truth ? "&ndash;" : cell(r.coded_psnr, 2), truth ? "&ndash;" : cell(r.coded_rmse, 3),
         cell(r.coded_vs_truth_psnr, 2), cell(r.mean_cut_size, 1), percent(r.mean_relative_threshold, 1),
-        truth ? "&ndash;" : percent(r.outlier_fraction, 2), cell(r.parallelism, 2));
+        truth ? "&ndash;" : percent(r.outlier_fraction, 2), cell(r.parallelism, 2), percent(r.true_error_p50, 2),
+        percent(r.true_error_p99, 1), percent(r.true_error_max, 1), percent(r.true_error_mean, 2));
   };
   for (const RunMeasurement& r : runs) row(r, false);
   for (const RunMeasurement& r : truths) row(r, true);
@@ -167,7 +186,8 @@ std::string histograms(const std::vector<RunMeasurement>& runs) {
 
 // One table per qscale, a column per run and a row per kind of image, so that rows line up
 // whatever the captions' lengths (paper Fig. 4: frame, cut size, thresholds; Fig. 8: residual).
-std::string figure_grid(const std::vector<RunMeasurement>& runs, const RunMeasurement& truth) {
+std::string figure_grid(const std::vector<RunMeasurement>& runs, const RunMeasurement& truth,
+                        const std::optional<RunMeasurement>& reference) {
   if (truth.frame_indices.empty()) return "";
   const int frame = truth.frame_indices.back();
   std::vector<const RunMeasurement*> columns = {&truth};
@@ -188,6 +208,13 @@ std::string figure_grid(const std::vector<RunMeasurement>& runs, const RunMeasur
             (r == &truth ? std::string("<div class=\"missing\">the residuals' reference</div>")
                          : image_tag(residual_image(*r, truth, frame), "residual")) +
             "</td>";
+  if (reference) {
+    html += fmt::format("</tr>\n<tr><th>|&Delta;Y/Y| against<br>{}<br>(blurred {} px)</th>",
+                        svg::escape(reference->pipeline), reference_blur_sigma);
+    for (const RunMeasurement* r : columns)
+      html += "<td>" + image_tag(true_error_image(*r, *reference, frame), "true-error map") +
+              fmt::format("<br>p99 {}, max {}</td>", percent(r->true_error_p99, 1), percent(r->true_error_max, 1));
+  }
   html += "</tr>\n<tr><th>cut size</th>";
   for (const RunMeasurement* r : columns)
     html += "<td>" + image_tag(read_png(dump_file(r->directory / "maps", frame, "_cutsize.png")), "cut-size map") +
@@ -199,7 +226,7 @@ std::string figure_grid(const std::vector<RunMeasurement>& runs, const RunMeasur
   return html + "</tr></table>\n";
 }
 
-std::string legend_ramp() {
+std::string legend_ramp(double scale) {
   std::string stops;
   for (int i = 0; i <= 10; ++i) {
     std::uint8_t rgb[3];
@@ -208,10 +235,10 @@ std::string legend_ramp() {
   }
   return fmt::format(
       "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"260\" height=\"34\" font-family=\"sans-serif\" "
-      "font-size=\"11\"><defs><linearGradient id=\"ramp\">{}</linearGradient></defs>"
-      "<rect x=\"10\" y=\"2\" width=\"240\" height=\"12\" fill=\"url(#ramp)\"/>"
-      "<text x=\"10\" y=\"28\">0%</text><text x=\"250\" y=\"28\" text-anchor=\"end\">{:.0f}% and above</text></svg>",
-      stops, 100 * relative_threshold_scale);
+      "font-size=\"11\"><defs><linearGradient id=\"ramp{2:.0f}\">{0}</linearGradient></defs>"
+      "<rect x=\"10\" y=\"2\" width=\"240\" height=\"12\" fill=\"url(#ramp{2:.0f})\"/>"
+      "<text x=\"10\" y=\"28\">0%</text><text x=\"250\" y=\"28\" text-anchor=\"end\">{1:.0f}% and above</text></svg>",
+      stops, 100 * scale, 100 * scale);
 }
 
 }  // namespace
@@ -269,6 +296,9 @@ videos against the decoded ground truth; coded vs truth: the decoded video again
 outliers: pixels whose actual error |Y &minus; Y<sub>truth</sub>| exceeds the threshold the renderer stopped at.
 T/C: summed node time over the critical path (the parallelism reached).</p>
 )";
+  html += "<p class=\"note\">" + svg::escape(reference_summary(comparison)) +
+          ". The errors above are the lightcuts' (against brute force over the same VPLs); the true error is the "
+          "renderer's (against an unbiased path tracer).</p>\n";
   html += "<h2>Summary</h2>\n" + summary_table(runs, comparison.truths);
 
   html += "<h2>Time against error</h2>\n<div class=\"charts\">\n";
@@ -303,9 +333,14 @@ T/C: summed node time over the critical path (the parallelism reached).</p>
           "</div>\n";
 
   html += "<h2>Frames, residuals, cut sizes and thresholds (paper Fig. 4 and 8)</h2>\n";
-  html += "<p class=\"note\">Threshold maps: &Delta;Y/Y on one colour scale for every column " + legend_ramp() +
+  html += "<p class=\"note\">Threshold maps: &Delta;Y/Y on one colour scale for every column " +
+          legend_ramp(relative_threshold_scale) +
           "; cut-size maps as the shading node draws them (log scale up to its max_cut).</p>\n";
-  for (const RunMeasurement& truth : comparison.truths) html += figure_grid(runs, truth);
+  if (comparison.reference)
+    html += "<p class=\"note\">True-error maps: the magnitude of the relative luminance difference against the "
+            "path-traced reference, both blurred, black where the reference is unlit " +
+            legend_ramp(true_error_scale) + "</p>\n";
+  for (const RunMeasurement& truth : comparison.truths) html += figure_grid(runs, truth, comparison.reference);
   html += "</body></html>\n";
 
   std::ofstream out(path);

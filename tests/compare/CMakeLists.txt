@@ -8,6 +8,10 @@ r2m_test(compare_scope_test SOURCES compare_scope_test.cpp LIBS r2m_deps LABEL i
 target_compile_definitions(compare_scope_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
 add_dependencies(compare_scope_test r2m)
 
+r2m_test(compare_reference_test SOURCES compare_reference_test.cpp LIBS r2m_deps LABEL integration)
+target_compile_definitions(compare_reference_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
+add_dependencies(compare_reference_test r2m)
+
 r2m_test(readme_catalogue_test SOURCES readme_catalogue_test.cpp LIBS r2m_deps)
 target_compile_definitions(readme_catalogue_test PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>")
 add_dependencies(readme_catalogue_test r2m)
