@@ -275,6 +275,43 @@ bool paper_conference_study(const BenchOptions& options) {
   return true;
 }
 
+// Beside the lightcuts' errors against brute force, the renderer's true error: the runs
+// paper_table_scene left in its directory measured against <scene>-pathtraced.yaml at the same
+// size and frames. --quick traces 64 paths per pixel (its stated noise is then larger).
+void paper_true_error(const BenchOptions& options, const std::string& scene) {
+  const std::optional<std::filesystem::path> file = default_reference(options.pipelines / (scene + ".yaml"));
+  if (!file) return;
+  const StudyScale scale = scale_of(options, "512x512", 12, 2);  // as paper_table_scene's
+  const std::optional<Resolution> size = parse_resolution(scale.resolution);
+  const int samples = options.quick ? 64 : reference_samples_for(size ? 1LL * size->width * size->height : 512 * 512);
+  const std::filesystem::path directory = options.out / "paper" / scene;
+  RunMeasurement reference;
+  try {
+    reference = run_and_read(*file, std::nullopt,
+                             {fmt::format("{}.samples={}", find_instance_of_type(*file, {"path_trace"}), samples)},
+                             scale.frames, scale.resolution, options.threads, directory / "pathtraced", true);
+  } catch (const graph::PipelineError& error) {
+    fmt::print("  true error: skipped: {}\n", first_line(error.what()));
+    return;
+  }
+  fmt::print("  true error against {} ({} paths per pixel per frame), |Y - Y_ref| / Y_ref after a {} px blur:\n",
+             file->filename().string(), samples, reference_blur_sigma);
+  for (const char* name : {"q2", "q48", "reference"}) {
+    RunMeasurement run = read_run(directory / name, {});
+    measure_against_reference(run, reference, static_cast<int>(scale.skip));
+    fmt::print("    {:<10} p50 {:>7}  p99 {:>7}  max {:>8}  mean {:>7}   (reference noise p50 {}, p99 {})\n", name,
+               fmt_percent(run.true_error_p50, 2), fmt_percent(run.true_error_p99, 1),
+               fmt_percent(run.true_error_max, 1), fmt_percent(run.true_error_mean, 2),
+               fmt_percent(run.reference_noise_p50, 2), fmt_percent(run.reference_noise_p99, 2));
+  }
+}
+
+bool paper_scene(const BenchOptions& options, const std::string& scene, const char* title) {
+  if (!paper_table_scene(options, scene, title)) return false;
+  paper_true_error(options, scene);
+  return true;
+}
+
 int bench_paper(const BenchOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   fmt::print("r2m bench paper{}: paper Table 1 and Fig. 6a/7a on this machine ({} hardware threads)\n",
@@ -282,9 +319,9 @@ int bench_paper(const BenchOptions& options) {
   fmt::print("ours: times in ms per frame on this machine; paper: seconds per frame on an Athlon 64 2.4 GHz + "
              "GeForce 6800 (T_direct is its T_gpu)\n");
   int done = 0;
-  done += paper_table_scene(options, "cornell-box", "CORNELL BOX");
-  done += paper_table_scene(options, "sponza", "SPONZA");
-  done += paper_table_scene(options, "sibenik", "SIBENIK");
+  done += paper_scene(options, "cornell-box", "CORNELL BOX");
+  done += paper_scene(options, "sponza", "SPONZA");
+  done += paper_scene(options, "sibenik", "SIBENIK");
   done += paper_conference_study(options);
   // Not in the paper: a deforming character, where the exact motion the coupling rests on must
   // hold per vertex (the paper's scenes move rigid objects only).
