@@ -66,6 +66,15 @@ if(TARGET r2m_app)
     add_dependencies(coupled_decoupled_bench r2m)
   endif()
 endif()
+if(TARGET r2m_app)
+  # The path tracer's paths and CPU time to reach the default pipeline's error: runs the built r2m.
+  r2m_bench(time_to_equal_error_bench LIBS r2m_app nlohmann_json::nlohmann_json)
+  if(TARGET time_to_equal_error_bench)
+    target_compile_definitions(time_to_equal_error_bench PRIVATE R2M_BINARY="$<TARGET_FILE:r2m>"
+                               R2M_BENCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+    add_dependencies(time_to_equal_error_bench r2m)
+  endif()
+endif()
 if(TARGET r2m_distributed AND MPIEXEC_EXECUTABLE)
   # Runs r2m under mpirun and models more machines from what it measured (issue 9).
   r2m_bench(distributed_scaling_bench LIBS MPI::MPI_CXX nlohmann_json::nlohmann_json fmt::fmt)

@@ -77,13 +77,7 @@ using r2m::bench::load_pipeline;
 using r2m::bench::write_pipeline;
 
 using r2m::bench::cpu_model;
-
-double load_average() {
-  std::ifstream in("/proc/loadavg");
-  double one_minute = std::nan("");
-  in >> one_minute;
-  return one_minute;
-}
+using r2m::bench::load_average;
 
 // The second encoder of the coupled one-thread run: the decoupled pipeline's, on the same frames.
 constexpr const char* kBaselineEncoder = "baseline_encode";

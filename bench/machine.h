@@ -1,6 +1,7 @@
 #pragma once
 // The machine a benchmark's figures came from, for the line each benchmark prints first.
 #include <fstream>
+#include <limits>
 #include <string>
 
 namespace r2m::bench {
@@ -11,6 +12,14 @@ inline std::string cpu_model() {
   for (std::string line; std::getline(info, line);)
     if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
   return "unknown CPU";
+}
+
+// The 1-minute load average, NaN where /proc/loadavg cannot be read.
+inline double load_average() {
+  std::ifstream in("/proc/loadavg");
+  double one_minute = std::numeric_limits<double>::quiet_NaN();
+  in >> one_minute;
+  return one_minute;
 }
 
 }  // namespace r2m::bench
