@@ -97,20 +97,19 @@ std::optional<std::filesystem::path> default_reference(const std::filesystem::pa
 }
 
 int reference_samples_for(long long pixels) {
-  // The reference's own noise must stay well below the errors it measures, at every pixel
-  // (the acceptance reads the maximum too). Per path, the luminance of the Cornell box's pixels
-  // has a standard deviation of 0.38 of their value (a 4096-path 256x256 reference's
-  // relative_noise, 0.0059, times 64); the 1.5 px Gaussian blur divides independent pixels'
-  // noise by 1 / sqrt(sum of squared weights) = 2 sqrt(pi) sigma = 5.3; and the largest of N
-  // pixels' Gaussian noise is about sqrt(2 ln N) of its standard deviation. Asking that
-  // largest noise to stay below 2 % (a tenth of the maximum error the acceptance allows, a fifth
-  // of its 99th percentile) gives n = (0.38 / 5.3 / 0.02)^2 * 2 ln N paths per pixel: 192 at
-  // 32x32, 288 at 256x256, 336 at 512x512. Rounded up to whole 16s. Scenes noisier than the
-  // Cornell box need more: the report states the reference's measured noise beside the error.
-  constexpr double per_path_noise = 0.38, blur_gain = 5.3, largest_noise = 0.02;
-  const double n = std::pow(per_path_noise / blur_gain / largest_noise, 2) *
-                   2 * std::log(static_cast<double>(std::max<long long>(pixels, 2)));
-  return 16 * static_cast<int>(std::ceil(n / 16));
+  // The reference's own noise must stay well below the errors it measures: its 99th percentile
+  // after the blur at most 2 % (a fifth of the 10 % the acceptance allows the error there).
+  // Measured on the Cornell box's path-traced frame 0 (from the variance it dumps, blurred as
+  // the error is), that percentile times sqrt(paths) is 0.69 at 64x64 (224 paths) and 0.84 at
+  // 256x256 (4096 paths): the dark corners' noise, ten times the median's. It grows slowly with
+  // the pixels (smaller pixels resolve more of the dark detail), by the power 0.071 those two
+  // give. Hence (0.84 (N / 65536)^0.071 / 0.02)^2 paths per pixel, rounded up to whole 64s:
+  // 1024 at 32x32, 1216 at 64x64, 1792 at 256x256, 2176 at 512x512 (the issue's own reference
+  // had ~1,800 at 512x512). Scenes noisier than the Cornell box need more: compare states the
+  // reference's measured noise beside the error.
+  constexpr double per_path_p99 = 0.84, measured_pixels = 65536, growth = 0.071, aim = 0.02;
+  const double noise = per_path_p99 * std::pow(static_cast<double>(std::max<long long>(pixels, 1)) / measured_pixels, growth);
+  return 64 * static_cast<int>(std::ceil(std::pow(noise / aim, 2) / 64));
 }
 
 std::string encoder_instance(const std::filesystem::path& pipeline) {

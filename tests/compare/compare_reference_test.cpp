@@ -60,7 +60,7 @@ TEST(CompareReference, MeasuresTheTrueErrorBesideTheLightcuts) {
   ASSERT_EQ(result.exit_code, 0) << result.output;
   // The rule's paths for 32x32, said; the unscoped photon count does not reach the path tracer.
   EXPECT_NE(result.output.find("compare: the path-traced reference " + reference.string() +
-                               " takes 192 paths per pixel per frame at 32x32"),
+                               " takes 1024 paths per pixel per frame at 32x32"),
             std::string::npos)
       << result.output;
   EXPECT_NE(result.output.find("compare: --set photons.photons=2000 applies to every run: "
@@ -70,10 +70,10 @@ TEST(CompareReference, MeasuresTheTrueErrorBesideTheLightcuts) {
       << result.output;
   EXPECT_EQ(testing::read_json(out / "pathtraced" / "stats.json")["frames"][0]["nodes"]["reference"]["counters"]
                 ["samples_per_pixel"],
-            192.0);
+            1024.0);
   EXPECT_TRUE(std::regex_search(result.output, std::regex("true p50 +true p99 +true max +true mean +ref noise p99")))
       << result.output;
-  EXPECT_TRUE(std::regex_search(result.output, std::regex("against static-pathtraced \\([^)]*, 192 paths per pixel")))
+  EXPECT_TRUE(std::regex_search(result.output, std::regex("against static-pathtraced \\([^)]*, 1024 paths per pixel")))
       << result.output;
 
   const auto row = csv_row(out);
@@ -87,7 +87,7 @@ TEST(CompareReference, MeasuresTheTrueErrorBesideTheLightcuts) {
   EXPECT_LT(p50, 0.2);  // the same scene, seen by the same camera: not another picture
   EXPECT_LT(std::abs(mean), 0.2);
   EXPECT_GT(noise, 0);
-  EXPECT_LT(noise, 0.05);  // the rule's aim: its largest noise about 2 %
+  EXPECT_LT(noise, 0.05);  // the rule aims its 99th percentile at 2 %
 
   // The report draws a true-error map per column (the ground truth and the pipeline).
   const std::string html = testing::read_bytes(out / "report.html");
@@ -106,7 +106,7 @@ TEST(CompareReference, ScopedSetChoosesThePaths) {
   const testing::CommandResult result = testing::run_r2m(common(out) + " --reference '" + reference.string() +
                                                          "' --set static-pathtraced:reference.samples=16");
   ASSERT_EQ(result.exit_code, 0) << result.output;
-  EXPECT_EQ(result.output.find("takes 192 paths"), std::string::npos) << result.output;
+  EXPECT_EQ(result.output.find("takes 1024 paths"), std::string::npos) << result.output;
   EXPECT_EQ(testing::read_json(out / "pathtraced" / "stats.json")["frames"][0]["nodes"]["reference"]["counters"]
                 ["samples_per_pixel"],
             16.0);
@@ -125,11 +125,12 @@ TEST(CompareReference, NoneAndAnotherScenesDefaultMeasureNoTrueError) {
     const auto row = csv_row(out);
     for (const char* column : true_columns) EXPECT_TRUE(row.at(column).empty()) << column;
     // cornell-box-pathtraced.yaml shares the stem's prefix, not the static scene.
-    if (option.empty())
+    if (option.empty()) {
       EXPECT_NE(result.output.find("compare: no true error: pipelines/cornell-box-pathtraced.yaml renders another "
                                    "scene than pipelines/cornell-box-static.yaml"),
                 std::string::npos)
           << result.output;
+    }
   }
   EXPECT_EQ(testing::run_r2m(common(folder.path() / "missing") + " --reference no-such.yaml").exit_code, 2);
 }
