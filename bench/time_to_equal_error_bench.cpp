@@ -76,6 +76,7 @@ std::vector<std::string> split(const std::string& text, char separator) {
 bool run_r2m(const fs::path& pipeline, const fs::path& out, const std::string& options) {
   std::error_code ec;
   fs::remove_all(out, ec);  // a longer earlier run's dumps would be read
+  fs::create_directories(out.parent_path());  // for the log beside it
   const std::string command = "cd '" + source_dir().string() + "' && '" R2M_BINARY "' run '" + pipeline.string() +
                               "' --quiet --threads 1 --dump aux " + options + " --out '" + out.string() + "' > '" +
                               out.string() + ".log' 2>&1";

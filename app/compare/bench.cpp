@@ -277,13 +277,14 @@ bool paper_conference_study(const BenchOptions& options) {
 
 // Beside the lightcuts' errors against brute force, the renderer's true error: the runs
 // paper_table_scene left in its directory measured against <scene>-pathtraced.yaml at the same
-// size and frames. --quick traces 64 paths per pixel (its stated noise is then larger).
+// size and frames. 256 paths per pixel (64 with --quick), not compare's reference_samples_for:
+// at 512x512 those ~2,000 paths, over 12 frames of three scenes, would take the study hours; the
+// reference's own noise is printed beside, so what of the error is its own can be read off.
 void paper_true_error(const BenchOptions& options, const std::string& scene) {
   const std::optional<std::filesystem::path> file = default_reference(options.pipelines / (scene + ".yaml"));
   if (!file) return;
   const StudyScale scale = scale_of(options, "512x512", 12, 2);  // as paper_table_scene's
-  const std::optional<Resolution> size = parse_resolution(scale.resolution);
-  const int samples = options.quick ? 64 : reference_samples_for(size ? 1LL * size->width * size->height : 512 * 512);
+  const int samples = options.quick ? 64 : 256;
   const std::filesystem::path directory = options.out / "paper" / scene;
   RunMeasurement reference;
   try {
