@@ -41,6 +41,7 @@
 
 #include "app/compare/image_files.h"
 #include "bench/pipeline_rewrite.h"
+#include "bench/arguments.h"
 #include "bench/machine.h"
 #include "nodes/accel/accel.h"
 #include "nodes/shade/shading_fixture.h"
@@ -54,14 +55,7 @@ using r2m::bench::source_dir;
 using r2m::bench::load_pipeline;
 using r2m::bench::write_pipeline;
 using namespace r2m;
-
-std::vector<std::string> split(const std::string& text, char separator) {
-  std::vector<std::string> parts;
-  std::stringstream in(text);
-  for (std::string part; std::getline(in, part, separator);)
-    if (!part.empty()) parts.push_back(part);
-  return parts;
-}
+using r2m::bench::split;
 
 // The run's aux buffer, as r2m compare reads it; empty when the run did not write it.
 std::vector<float> read_pfm(const fs::path& path) {

@@ -39,6 +39,7 @@
 
 #include "app/compare/image_files.h"
 #include "app/compare/measurement.h"
+#include "bench/arguments.h"
 #include "bench/bench_files.h"
 #include "bench/machine.h"
 
@@ -46,6 +47,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace r2m;
+using r2m::bench::split;
 using r2m::bench::asset_present;
 using r2m::bench::cpu_model;
 using r2m::bench::load_average;
@@ -63,14 +65,6 @@ std::map<std::string, std::string> parse_arguments(int argc, char** argv) {
     arguments[text.substr(0, equals)] = text.substr(equals + 1);
   }
   return arguments;
-}
-
-std::vector<std::string> split(const std::string& text, char separator) {
-  std::vector<std::string> parts;
-  std::stringstream in(text);
-  for (std::string part; std::getline(in, part, separator);)
-    if (!part.empty()) parts.push_back(part);
-  return parts;
 }
 
 bool run_r2m(const fs::path& pipeline, const fs::path& out, const std::string& options) {
