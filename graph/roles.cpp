@@ -11,6 +11,7 @@ std::string_view to_string(Role role) {
     case Role::threshold_map: return "threshold_map";
     case Role::stream_rate: return "stream_rate";
     case Role::stream_sink: return "stream_sink";
+    case Role::path_traced_reference: return "path_traced_reference";
   }
   return "?";
 }

@@ -27,6 +27,9 @@ enum class Role {
   // Delivers the coded stream to a sink::StreamChannel service (without one it fails to
   // start); its `max_in_flight` parameter bounds the frames the client has not acknowledged.
   stream_sink,
+  // Renders the unbiased reference the renderer's true error is measured against; its
+  // `samples` parameter is the paths per pixel per frame.
+  path_traced_reference,
 };
 
 std::string_view to_string(Role role);

@@ -204,16 +204,35 @@ RunOutcome run_pipeline_request(const RunRequest& request) {
   return outcome;
 }
 
-std::string find_instance_with_role(const std::filesystem::path& file, graph::Role role) {
+namespace {
+
+graph::Pipeline parse_only(const std::filesystem::path& file) {
   graph::PipelineLoader loader(nodes::registry());
   graph::Diagnostics diagnostics;
   graph::Pipeline pipeline = loader.parse_file(file, diagnostics);
   if (!diagnostics.empty()) throw graph::PipelineError(std::move(diagnostics));
+  return pipeline;
+}
+
+}  // namespace
+
+std::string find_instance_with_role(const std::filesystem::path& file, graph::Role role) {
+  graph::Pipeline pipeline = parse_only(file);
+  graph::PipelineLoader loader(nodes::registry());
+  graph::Diagnostics diagnostics;
   loader.create(pipeline, diagnostics);
   if (!diagnostics.empty()) throw graph::PipelineError(std::move(diagnostics));
   for (const graph::NodeInstance& node : pipeline.nodes)
     if (node.descriptor->has_role(role)) return node.name;
   return "";
+}
+
+std::filesystem::path scene_of(const std::filesystem::path& file) { return parse_only(file).info.scene_file; }
+
+std::vector<std::string> instance_names(const std::filesystem::path& file) {
+  std::vector<std::string> names;
+  for (const graph::NodeInstance& node : parse_only(file).nodes) names.push_back(node.name);
+  return names;
 }
 
 }  // namespace r2m::app

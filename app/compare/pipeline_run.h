@@ -72,5 +72,9 @@ RunOutcome run_pipeline_request(const RunRequest& request);
 // the pipeline has none. Reads the file and resolves its node types only (no parameters, no
 // scene).
 std::string find_instance_with_role(const std::filesystem::path& file, graph::Role role);
+// The scene file the pipeline names, resolved against the file's folder ("" when none).
+std::filesystem::path scene_of(const std::filesystem::path& file);
+// Every node instance's name, in the file's order (parses the file only).
+std::vector<std::string> instance_names(const std::filesystem::path& file);
 
 }  // namespace r2m::app

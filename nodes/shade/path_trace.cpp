@@ -158,6 +158,7 @@ const graph::NodeDescriptor& path_trace_descriptor() {
                       .max = 9007199254740992.0, .doc = "varies every pixel's random streams"}},
       // The accumulation spans frames: a frame whose inputs repeat still adds its paths.
       .stateful = true,
+      .roles = {graph::Role::path_traced_reference},
       .dumps = {{"variance", graph::DumpKind::aux, "the variance of each pixel's mean"}},
       .create = &graph::create_node<PathTrace>};
   return descriptor;
