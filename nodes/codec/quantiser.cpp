@@ -6,18 +6,11 @@
 
 #include <immintrin.h>
 
+#include "nodes/masking/luma_dct.h"
+
 namespace r2m::codec {
 
-const QuantiserMatrix kDefaultIntraMatrix = {
-    8,  16, 19, 22, 26, 27, 29, 34,  //
-    16, 16, 22, 24, 27, 29, 34, 37,  //
-    19, 22, 26, 27, 29, 34, 34, 38,  //
-    22, 22, 26, 27, 29, 34, 37, 40,  //
-    22, 26, 27, 29, 32, 35, 40, 48,  //
-    26, 27, 29, 32, 35, 40, 48, 58,  //
-    26, 27, 29, 34, 38, 46, 56, 69,  //
-    27, 29, 35, 38, 46, 56, 69, 83,
-};
+const QuantiserMatrix kDefaultIntraMatrix = masking::mpeg2_default_intra_matrix;
 
 const QuantiserMatrix kDefaultNonIntraMatrix = [] {
   QuantiserMatrix flat{};

@@ -42,17 +42,6 @@
 
 namespace r2m::masking {
 
-// ISO/IEC 13818-2 §6.3.11 default intra quantiser matrix, natural order (index v * 8 + u).
-inline constexpr std::array<std::uint8_t, 64> mpeg2_default_intra_matrix = {
-    8,  16, 19, 22, 26, 27, 29, 34,  //
-    16, 16, 22, 24, 27, 29, 34, 37,  //
-    19, 22, 26, 27, 29, 34, 34, 38,  //
-    22, 22, 26, 27, 29, 34, 37, 40,  //
-    22, 26, 27, 29, 32, 35, 40, 48,  //
-    26, 27, 29, 32, 35, 40, 48, 58,  //
-    26, 27, 29, 34, 38, 46, 56, 69,  //
-    27, 29, 35, 38, 46, 56, 69, 83};
-
 enum class Strategy {
   motion_compensated,      // masking from the original coefficients c; the map is reprojected
   quantization_dependent,  // masking from the dequantised coefficients c~; no reprojection
