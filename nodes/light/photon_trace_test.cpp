@@ -192,6 +192,24 @@ TEST(PhotonTracing, SameBitsOnOneAndTwoThreads) {
   EXPECT_EQ(one.hits, two.hits);
 }
 
+// One frame traced twice: with `cache` on two threads and from scratch on one, and the check
+// that path reuse changed no bit of the result.
+void expect_reuse_gives_a_full_trace(const accel::AccelState& accel, const AnchorSet& anchors,
+                                     const HaltonSequence& halton, const PhotonOptions& options,
+                                     PhotonPathCache& cache, PhotonResult& cached, PhotonResult& full) {
+  oneapi::tbb::task_arena(2).execute([&] { cached = trace_photons(accel, anchors, halton, options, &cache); });
+  oneapi::tbb::task_arena(1).execute([&] { full = trace_photons(accel, anchors, halton, options); });
+  ASSERT_EQ(cached.anchor_flux.size(), full.anchor_flux.size());
+  EXPECT_EQ(std::memcmp(cached.anchor_flux.data(), full.anchor_flux.data(), full.anchor_flux.size() * sizeof(glm::vec3)),
+            0);
+  EXPECT_TRUE(same_bits(cached.dynamic_vpls, full.dynamic_vpls));
+  EXPECT_EQ(cached.hits, full.hits);
+  EXPECT_EQ(cached.unsplatted_hits, full.unsplatted_hits);
+  EXPECT_EQ(cached.dynamic_hits, full.dynamic_hits);
+  EXPECT_EQ(cached.back_face_hits, full.back_face_hits);
+  EXPECT_EQ(full.retraced_paths, options.photons);
+}
+
 TEST(PhotonTracing, ReusedPathsGiveTheBitsOfAFullTrace) {
   BoxOptions box_options;
   box_options.dynamic_cube = true;
@@ -211,18 +229,8 @@ TEST(PhotonTracing, ReusedPathsGiveTheBitsOfAFullTrace) {
       if (frame == 5) options.bounces = 3;
       const auto accel = box.at(times[std::min(frame, 4)]);
       PhotonResult cached, full;
-      oneapi::tbb::task_arena(2).execute([&] { cached = trace_photons(*accel, anchors, halton, options, &cache); });
-      oneapi::tbb::task_arena(1).execute([&] { full = trace_photons(*accel, anchors, halton, options); });
-      ASSERT_EQ(cached.anchor_flux.size(), full.anchor_flux.size());
-      EXPECT_EQ(std::memcmp(cached.anchor_flux.data(), full.anchor_flux.data(), full.anchor_flux.size() * sizeof(glm::vec3)),
-                0);
-      EXPECT_TRUE(same_bits(cached.dynamic_vpls, full.dynamic_vpls));
+      expect_reuse_gives_a_full_trace(*accel, anchors, halton, options, cache, cached, full);
       EXPECT_GT(full.dynamic_vpls.size(), 0u);
-      EXPECT_EQ(cached.hits, full.hits);
-      EXPECT_EQ(cached.unsplatted_hits, full.unsplatted_hits);
-      EXPECT_EQ(cached.dynamic_hits, full.dynamic_hits);
-      EXPECT_EQ(cached.back_face_hits, full.back_face_hits);
-      EXPECT_EQ(full.retraced_paths, options.photons);
       if (frame == 0 || frame == 5) {
         EXPECT_EQ(cached.retraced_paths, options.photons) << "nothing to reuse";
       } else {
@@ -253,13 +261,7 @@ TEST(PhotonTracing, PathsOfAMovingLightAloneAreTracedAgain) {
     SCOPED_TRACE(frame);
     const auto accel = box.at(times[frame]);
     PhotonResult cached, full;
-    oneapi::tbb::task_arena(2).execute([&] { cached = trace_photons(*accel, anchors, halton, options, &cache); });
-    oneapi::tbb::task_arena(1).execute([&] { full = trace_photons(*accel, anchors, halton, options); });
-    ASSERT_EQ(cached.anchor_flux.size(), full.anchor_flux.size());
-    EXPECT_EQ(std::memcmp(cached.anchor_flux.data(), full.anchor_flux.data(), full.anchor_flux.size() * sizeof(glm::vec3)),
-              0);
-    EXPECT_EQ(cached.hits, full.hits);
-    EXPECT_EQ(cached.unsplatted_hits, full.unsplatted_hits);
+    expect_reuse_gives_a_full_trace(*accel, anchors, halton, options, cache, cached, full);
     if (frame == 0) {
       EXPECT_EQ(cached.retraced_paths, options.photons);
     } else if (frame == 3) {
